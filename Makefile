@@ -1,0 +1,58 @@
+# stereonav: the two commands of the README.
+#   make run   the main job (Monte Carlo of the debris-approach scenario, report in out/)
+#   make test  every test: C++ on the host, aarch64 under qemu, the Cortex-M7 build, and pytest
+# Each target installs what is missing (apt packages, .venv, the builds) on a fresh Debian 12.
+
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+CMAKE := $(VENV)/bin/cmake
+JOBS ?= $(shell nproc)
+GEN := -G Ninja -DCMAKE_MAKE_PROGRAM=$(abspath $(VENV)/bin/ninja)
+SETUP_STAMP := $(VENV)/.setup-stamp
+PY_STAMP := build/python/.install-stamp
+CORE_SRC := $(shell find flight bindings cmake -type f) CMakeLists.txt pyproject.toml
+
+.PHONY: all run test setup build python test-host test-aarch64 build-m7 test-python clean
+
+all: python
+
+setup: $(SETUP_STAMP)
+$(SETUP_STAMP): tools/setup.sh tools/apt-packages.txt tools/requirements.txt
+	bash tools/setup.sh
+	touch $@
+
+# The Python package, editable (Python sources load from sim/), the extension built by
+# scikit-build-core into build/python and rebuilt when flight/ or bindings/ change.
+python: $(PY_STAMP)
+$(PY_STAMP): $(SETUP_STAMP) $(CORE_SRC)
+	CMAKE_GENERATOR=Ninja $(PY) -m pip install -q --no-build-isolation --no-deps -e . \
+	  -Cbuild-dir=build/python
+	@mkdir -p $(dir $@) && touch $@
+
+run: python
+	$(VENV)/bin/stereonav demo
+
+test: test-host test-aarch64 build-m7 test-python
+
+test-host: $(SETUP_STAMP)
+	$(CMAKE) -S . -B build/host $(GEN) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSTEREONAV_WARNINGS_AS_ERRORS=ON
+	$(CMAKE) --build build/host -j $(JOBS)
+	cd build/host && ../../$(VENV)/bin/ctest --output-on-failure -j $(JOBS)
+
+test-aarch64: $(SETUP_STAMP)
+	$(CMAKE) -S . -B build/aarch64 $(GEN) -DCMAKE_BUILD_TYPE=Release \
+	  -DCMAKE_TOOLCHAIN_FILE=cmake/toolchains/aarch64-linux-gnu.cmake -DSTEREONAV_WARNINGS_AS_ERRORS=ON
+	$(CMAKE) --build build/aarch64 -j $(JOBS)
+	cd build/aarch64 && ../../$(VENV)/bin/ctest --output-on-failure -j $(JOBS)
+
+build-m7: $(SETUP_STAMP)
+	$(CMAKE) -S . -B build/cortex-m7 $(GEN) -DCMAKE_BUILD_TYPE=MinSizeRel \
+	  -DCMAKE_TOOLCHAIN_FILE=cmake/toolchains/cortex-m7.cmake -DSTEREONAV_WARNINGS_AS_ERRORS=ON
+	$(CMAKE) --build build/cortex-m7 -j $(JOBS)
+
+test-python: python
+	$(PY) -m pytest tests/python -q
+
+clean:
+	rm -rf build out

@@ -1,0 +1,12 @@
+# pybind11 module stereonav.flight: the flight library, double precision, numpy in / numpy out.
+find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
+find_package(pybind11 CONFIG REQUIRED)
+
+pybind11_add_module(flight MODULE
+  module.cpp
+  bind_math.cpp
+  bind_geometry.cpp
+)
+target_link_libraries(flight PRIVATE stereonav_core)
+target_compile_definitions(flight PRIVATE STEREONAV_VERSION="${PROJECT_VERSION}")
+install(TARGETS flight LIBRARY DESTINATION stereonav)

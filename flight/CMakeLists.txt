@@ -1,0 +1,33 @@
+# Flight software. stereonav_core is Eigen-only (portable down to Cortex-M7); stereonav_vision
+# adds the OpenCV image front-end for Linux-class payload computers.
+
+set(STEREONAV_CORE_SOURCES
+  src/geometry/triangulation.cpp
+)
+
+add_library(stereonav_core STATIC ${STEREONAV_CORE_SOURCES})
+add_library(stereonav::core ALIAS stereonav_core)
+target_include_directories(stereonav_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(stereonav_core PUBLIC stereonav_eigen)
+target_compile_options(stereonav_core PRIVATE
+  -Wall -Wextra -Wshadow -Wconversion -Wno-sign-conversion -Wdouble-promotion -Wno-double-promotion
+  $<$<COMPILE_LANGUAGE:CXX>:-fno-exceptions -fno-rtti>)
+if(STEREONAV_WARNINGS_AS_ERRORS)
+  target_compile_options(stereonav_core PRIVATE -Werror)
+endif()
+
+if(STEREONAV_BARE_METAL)
+  # A link test: the core linked into a bare-metal image with nano/nosys specs, plus the size
+  # report (text/data/bss) of the core archive and of the image, printed by the build.
+  add_executable(stereonav_m7_link_test app/m7_link_test.cpp)
+  target_link_libraries(stereonav_m7_link_test PRIVATE stereonav_core)
+  target_compile_options(stereonav_m7_link_test PRIVATE -fno-exceptions -fno-rtti)
+  set_target_properties(stereonav_m7_link_test PROPERTIES SUFFIX ".elf")
+  find_program(STEREONAV_SIZE NAMES arm-none-eabi-size size REQUIRED)
+  add_custom_command(TARGET stereonav_m7_link_test POST_BUILD
+    COMMAND ${CMAKE_COMMAND} -E echo "== Cortex-M7 size report: flight core (per object) =="
+    COMMAND ${STEREONAV_SIZE} -t $<TARGET_FILE:stereonav_core>
+    COMMAND ${CMAKE_COMMAND} -E echo "== Cortex-M7 size report: link-test image =="
+    COMMAND ${STEREONAV_SIZE} $<TARGET_FILE:stereonav_m7_link_test>
+    VERBATIM)
+endif()

@@ -1,0 +1,1 @@
+"""Truth simulators: orbits, relative motion, attitude, target geometry, cameras, measurements, images."""
