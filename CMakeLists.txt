@@ -40,3 +40,8 @@ endif()
 if(STEREONAV_BUILD_PYTHON)
   add_subdirectory(bindings)
 endif()
+
+option(STEREONAV_BUILD_BENCH "Instruction-count benchmark drivers (tools/bench)" ON)
+if(STEREONAV_BUILD_BENCH AND NOT STEREONAV_BARE_METAL AND NOT SKBUILD)
+  add_subdirectory(tools/bench)
+endif()

@@ -6,6 +6,8 @@ pybind11_add_module(flight MODULE
   module.cpp
   bind_math.cpp
   bind_geometry.cpp
+  bind_estimation.cpp
+  bind_tracker.cpp
 )
 target_link_libraries(flight PRIVATE stereonav_core)
 target_compile_definitions(flight PRIVATE STEREONAV_VERSION="${PROJECT_VERSION}")

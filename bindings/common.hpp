@@ -48,6 +48,8 @@ inline void throw_if_failed(Status s, const char* what) {
 
 void bind_math(py::module_& m);
 void bind_geometry(py::module_& m);
+void bind_estimation(py::module_& m);
+void bind_tracker(py::module_& m);
 
 }  // namespace py_bind
 }  // namespace stereonav

@@ -31,4 +31,6 @@ PYBIND11_MODULE(flight, m) {
 
   py_bind::bind_math(m);
   py_bind::bind_geometry(m);
+  py_bind::bind_estimation(m);
+  py_bind::bind_tracker(m);
 }

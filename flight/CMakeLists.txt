@@ -3,15 +3,26 @@
 
 set(STEREONAV_CORE_SOURCES
   src/geometry/triangulation.cpp
+  src/estimation/motion_estimator.cpp
+  src/estimation/motion_tracker.cpp
 )
 
 add_library(stereonav_core STATIC ${STEREONAV_CORE_SOURCES})
+# Absolute paths, for test builds that recompile the core with other flags (tests/cpp/noalloc).
+set(STEREONAV_CORE_SOURCES_ABS "")
+foreach(src ${STEREONAV_CORE_SOURCES})
+  list(APPEND STEREONAV_CORE_SOURCES_ABS ${CMAKE_CURRENT_SOURCE_DIR}/${src})
+endforeach()
+set(STEREONAV_CORE_SOURCES_ABS ${STEREONAV_CORE_SOURCES_ABS} PARENT_SCOPE)
 add_library(stereonav::core ALIAS stereonav_core)
 target_include_directories(stereonav_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(stereonav_core PUBLIC stereonav_eigen)
 target_compile_options(stereonav_core PRIVATE
   -Wall -Wextra -Wshadow -Wconversion -Wno-sign-conversion -Wdouble-promotion -Wno-double-promotion
-  $<$<COMPILE_LANGUAGE:CXX>:-fno-exceptions -fno-rtti>)
+  $<$<COMPILE_LANGUAGE:CXX>:-fno-exceptions -fno-rtti>
+  # GCC 12 reports false array-bounds/stringop warnings inside Eigen's vectorised fixed-size
+  # kernels (NEON on aarch64: a 4-lane load of a Vec3<float> that Eigen never dereferences past).
+  -Wno-array-bounds -Wno-stringop-overflow)
 if(STEREONAV_WARNINGS_AS_ERRORS)
   target_compile_options(stereonav_core PRIVATE -Werror)
 endif()

@@ -13,7 +13,22 @@ add_executable(stereonav_tests
   test_prng.cpp
   test_triangulation.cpp
   test_measurement_model.cpp
+  test_differential_evolution.cpp
+  test_motion_estimator.cpp
 )
+target_include_directories(stereonav_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stereonav_tests PRIVATE stereonav_core gtest gtest_main)
 target_compile_options(stereonav_tests PRIVATE -Wall -Wextra)
 gtest_discover_tests(stereonav_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120)
+
+# The no-heap proof: the core recompiled with asserts on and EIGEN_RUNTIME_NO_MALLOC, linked with
+# counting malloc/new hooks (glibc targets: host and aarch64).
+if(CMAKE_SYSTEM_NAME STREQUAL "Linux")
+  add_executable(stereonav_noalloc_test noalloc/noalloc_main.cpp ${STEREONAV_CORE_SOURCES_ABS})
+  target_include_directories(stereonav_noalloc_test PRIVATE ${PROJECT_SOURCE_DIR}/flight/include
+                             ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(stereonav_noalloc_test PRIVATE stereonav_eigen)
+  target_compile_definitions(stereonav_noalloc_test PRIVATE EIGEN_RUNTIME_NO_MALLOC)
+  target_compile_options(stereonav_noalloc_test PRIVATE -UNDEBUG -O1 -fno-exceptions)
+  add_test(NAME NoHeapAfterInit.Sequence2000 COMMAND stereonav_noalloc_test)
+endif()

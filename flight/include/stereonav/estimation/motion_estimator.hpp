@@ -1,0 +1,163 @@
+// Robust frame-to-frame motion estimator of paper 000, section 3: link two stereo frames by
+// bounded RANSAC over small subsamples, a model fitted per sample (differential evolution on the
+// unit-vector cost L of eq 13 -- method "paper" -- or a closed-form 3-point hypothesis -- method
+// "fast"), verification on the points outside the sample, and a refinement on all inliers.
+// Motion model (DESIGN.md section 3): p_{t+1} = A(sigma) (p_t - r_c).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "stereonav/config/capacities.hpp"
+#include "stereonav/core/status.hpp"
+#include "stereonav/core/types.hpp"
+#include "stereonav/estimation/differential_evolution.hpp"
+#include "stereonav/geometry/stereo_camera.hpp"
+#include "stereonav/math/prng.hpp"
+
+namespace stereonav {
+
+/// Final refinement on the consensus set of the fast method.
+enum class Refinement : std::uint8_t {
+  kWeighted = 0,  //!< covariance-weighted 3-D residuals (first-order ML), iteratively re-weighted
+  kBundle = 1,    //!< then a two-frame bundle adjustment in pixels, landmarks eliminated (Schur)
+};
+
+enum class EstimatorMethod : std::uint8_t {
+  kFast = 0,   //!< 3-point closed form (Kabsch/Horn) + covariance-weighted Levenberg-Marquardt
+  kPaper = 1,  //!< RANSAC + DE on L (eq 13) per sample, DE refinement on all inliers
+};
+
+template <typename S>
+struct EstimatorConfig {
+  EstimatorMethod method = EstimatorMethod::kFast;
+  std::uint32_t sample_size = 3;        //!< n points per RANSAC sample (3..cap::kMaxSampleSize)
+  std::uint32_t max_iterations = 200;   //!< k, hard bound (1..cap::kMaxRansacIterations)
+  S confidence = S(0.999);              //!< adaptive stop once (1 - w^n)^k <= 1 - confidence; 1 disables
+  S inlier_threshold_px = S(0.4);       //!< [px] on the covariance-weighted residual (see residual_px)
+  S pixel_sigma_px = S(0.1);            //!< [px] pixel noise, scales the reported covariance
+  std::uint32_t min_inliers = 6;        //!< fewer inliers than this: kNoConsensus
+  std::uint32_t refine_iterations = 10; //!< LM iterations of the fast refinement (<= cap::kMaxRefineIterations)
+  Refinement refinement = Refinement::kBundle;  //!< fast method's final refinement
+  std::uint32_t bundle_iterations = 2;  //!< bundle-adjustment iterations (<= cap::kMaxRefineIterations)
+  DeConfig<S> de;                       //!< paper method: DE of each sample
+  std::uint32_t de_refine_generations = 60;  //!< paper method: DE generations on all inliers
+  S de_box_rotation_rad = S(0.05);      //!< [rad] half-width of the DE box around the prior rotation
+  S de_box_translation_m = S(0.5);      //!< [m] half-width around the prior centroid displacement
+  bool use_previous_as_prior = true;    //!< prior = last good increment (else zero motion)
+  std::uint64_t seed = 1;               //!< PRNG seed (reset() re-seeds)
+
+  Status validate() const;
+};
+
+template <typename S>
+struct EstimateResult {
+  Status status = Status::kNotInitialised;
+  Vec3<S> sigma = Vec3<S>::Zero();   //!< [-] MRP of A, short set
+  Vec3<S> r_c = Vec3<S>::Zero();     //!< [m] offset of the motion model
+  /// [rad^2, m^2] covariance of (delta theta, r_c), delta theta the rotation error vector with
+  /// A_est = exp(-[delta theta x]) A_true; from the weighted normal matrix, times sigma_px^2.
+  Mat6<S> covariance = Mat6<S>::Zero();
+  std::uint32_t iterations = 0;      //!< RANSAC iterations run
+  std::uint32_t num_valid = 0;       //!< rows that triangulated in both frames
+  std::uint32_t num_inliers = 0;
+  std::uint32_t consensus_inliers = 0;  //!< inliers of the best RANSAC hypothesis (prior weights)
+  S cost = S(0);                     //!< L of eq 13 over the inliers
+  S rms_residual_px = S(0);          //!< RMS weighted residual over the inliers [px]
+  bool all_inlier_sample_drawn = false;  //!< analysis hook: set when a truth mask was passed
+  Vec3<S> centroid_t1_C = Vec3<S>::Zero();  //!< [m] mean of the inlier points at t + 1
+  Mat3<S> centroid_cov = Mat3<S>::Zero();   //!< [m^2] its covariance from the stereo noise
+  bool inliers[cap::kMaxLandmarks] = {};
+};
+
+/// The estimator. Holds all scratch storage (no heap); construct once, call estimate() per pair.
+template <typename S>
+class MotionEstimator {
+ public:
+  MotionEstimator() = default;
+
+  /// Validate and store camera and configuration; seeds the PRNG; clears the prior.
+  Status configure(const StereoCamera<S>& camera, const EstimatorConfig<S>& config);
+
+  /// Forget the prior and re-seed the PRNG (the next estimate starts from zero motion).
+  void reset();
+
+  /// Estimate the motion between frame t (uvL_t, uvR_t) and t+1 (uvL_t1, uvR_t1); row i of each
+  /// array is the same landmark; count <= cap::kMaxLandmarks. Rows that do not triangulate are
+  /// outliers. prior_sigma/prior_r_c override the stored prior when non-null. truth_inlier
+  /// (optional, analysis only) marks the true inlier rows so all_inlier_sample_drawn can be set.
+  /// On any failure the result carries the status and the stored prior is kept.
+  Status estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, const Vec2<S>* uvL_t1, const Vec2<S>* uvR_t1,
+                  std::size_t count, EstimateResult<S>& out, const Vec3<S>* prior_sigma = nullptr,
+                  const Vec3<S>* prior_r_c = nullptr, const bool* truth_inlier = nullptr);
+
+  const EstimatorConfig<S>& config() const { return cfg_; }
+  /// The stored prior (last good increment); false when there is none.
+  bool prior(Vec3<S>& sigma, Vec3<S>& r_c) const {
+    if (!have_prior_) return false;
+    sigma = prior_sigma_;
+    r_c = prior_r_c_;
+    return true;
+  }
+  bool configured() const { return configured_; }
+
+ private:
+  struct Model {
+    Mat3<S> A;
+    Vec3<S> sigma;
+    Vec3<S> r_c;
+  };
+  struct System;  // weighted normal equations
+  void prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, const Vec2<S>* uvL_t1, const Vec2<S>* uvR_t1,
+               std::size_t count);
+  void compute_weights(const Mat3<S>& A, Mat3<S>* W) const;
+  System accumulate(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n) const;
+  S cost_of(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n) const;
+  bool gauss_newton(Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n, std::uint32_t iters,
+                    Mat6<S>* H_out);
+  bool bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, Mat6<S>& H_out);
+  bool hypothesis_fast(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out);
+  bool hypothesis_paper(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out);
+  bool de_fit(const std::uint32_t* idx, std::size_t n, const Model& centre, S box_scale, std::uint32_t generations,
+              Model& out);
+  S score(const Model& m, S bail_out, std::uint32_t& inliers) const;
+  std::size_t inlier_list(const Model& m, const Mat3<S>* W, std::uint32_t* idx) const;
+  static Model make_model(const Vec3<S>& sigma, const Vec3<S>& r_c);
+
+  StereoCamera<S> cam_;
+  EstimatorConfig<S> cfg_;
+  bool configured_ = false;
+  bool have_prior_ = false;
+  Vec3<S> prior_sigma_ = Vec3<S>::Zero();
+  Vec3<S> prior_r_c_ = Vec3<S>::Zero();
+  Prng rng_;
+
+  // Per-call scratch, sized by the capacities.
+  std::size_t nvalid_ = 0;
+  std::uint32_t valid_idx_[cap::kMaxLandmarks];
+  Vec3<S> p0_[cap::kMaxLandmarks];
+  Vec3<S> p1_[cap::kMaxLandmarks];
+  Vec3<S> z0_[cap::kMaxLandmarks];  //!< [px] measured (u_L, v_L, u_R) at t
+  Vec3<S> z1_[cap::kMaxLandmarks];  //!< [px] measured (u_L, v_L, u_R) at t + 1
+  // Bundle-adjustment scratch: landmark estimates and the per-landmark Schur blocks.
+  Vec3<S> ba_p_[cap::kMaxLandmarks];
+  Mat3<S> ba_uinv_[cap::kMaxLandmarks];
+  Eigen::Matrix<S, 6, 3> ba_w_[cap::kMaxLandmarks];
+  Vec3<S> ba_gp_[cap::kMaxLandmarks];
+  Mat3<S> cov0_[cap::kMaxLandmarks];
+  Mat3<S> cov1_[cap::kMaxLandmarks];
+  Mat3<S> w_prior_[cap::kMaxLandmarks];
+  Mat3<S> w_exact_[cap::kMaxLandmarks];
+  std::uint32_t scratch_[cap::kMaxLandmarks];
+  std::uint32_t sel_[cap::kMaxLandmarks];
+  std::uint32_t sel2_[cap::kMaxLandmarks];
+  std::uint32_t sample_[cap::kMaxSampleSize];
+  DeWorkspace<S> de_ws_;
+};
+
+/// Number of RANSAC iterations for confidence c with inlier ratio w and sample size n:
+/// k = log(1 - c) / log(1 - w^n) (paper 000 eq 16 with C(I,n)/C(T,n) ~ w^n), clamped to [1, k_max].
+template <typename S>
+std::uint32_t ransac_iterations_needed(S w, std::size_t n, S confidence, std::uint32_t k_max);
+
+}  // namespace stereonav

@@ -1,0 +1,714 @@
+// Robust frame-to-frame motion estimator (paper 000, section 3). See the header for the design.
+//
+// Residual of landmark i under a model (A, r_c): e_i = p1_i - A (p0_i - r_c) [m], with p0, p1
+// triangulated by eq 9. Its first-order covariance for unit pixel noise is
+// M_i = A Sigma0_i A^T + Sigma1_i, so d_i = sqrt(e_i^T M_i^-1 e_i) is the residual expressed in
+// pixels: the inlier test "d_i < inlier_threshold_px" means the same thing at 5 m and at 80 m,
+// where the depth noise (0.44 m at 80 m) dwarfs the lateral noise (1 mm). Minimising
+// sum_i d_i^2 is the first-order maximum-likelihood two-frame fit with the landmarks
+// eliminated, which is what brings the fast method to the Cramer-Rao bound (DESIGN.md 5.4, 6).
+#include "stereonav/estimation/motion_estimator.hpp"
+
+#include <Eigen/Cholesky>
+#include <cmath>
+
+#include "stereonav/geometry/measurement_model.hpp"
+#include "stereonav/geometry/stereo_covariance.hpp"
+#include "stereonav/geometry/triangulation.hpp"
+#include "stereonav/math/mrp.hpp"
+
+namespace stereonav {
+
+namespace {
+constexpr std::uint32_t kMaxLocalOptimisations = 2;  //!< LO-RANSAC steps per call
+constexpr int kRefineRounds = 3;                     //!< re-weight / re-classify rounds
+}  // namespace
+
+template <typename S>
+Status EstimatorConfig<S>::validate() const {
+  if (method != EstimatorMethod::kFast && method != EstimatorMethod::kPaper) return Status::kInvalidArgument;
+  if (sample_size < 3 || sample_size > cap::kMaxSampleSize) return Status::kOutOfRange;
+  if (max_iterations < 1 || max_iterations > cap::kMaxRansacIterations) return Status::kOutOfRange;
+  if (!(confidence > S(0) && confidence <= S(1))) return Status::kOutOfRange;
+  if (!(inlier_threshold_px > S(0)) || !is_finite(inlier_threshold_px)) return Status::kOutOfRange;
+  if (!(pixel_sigma_px > S(0)) || !is_finite(pixel_sigma_px)) return Status::kOutOfRange;
+  if (min_inliers < 3 || min_inliers > cap::kMaxLandmarks) return Status::kOutOfRange;
+  if (refine_iterations > cap::kMaxRefineIterations) return Status::kOutOfRange;
+  if (bundle_iterations > cap::kMaxRefineIterations) return Status::kOutOfRange;
+  if (refinement != Refinement::kWeighted && refinement != Refinement::kBundle) return Status::kInvalidArgument;
+  if (de_refine_generations > cap::kMaxDeGenerations) return Status::kOutOfRange;
+  if (!(de_box_rotation_rad > S(0) && de_box_rotation_rad <= S(3))) return Status::kOutOfRange;
+  if (!(de_box_translation_m > S(0)) || !is_finite(de_box_translation_m)) return Status::kOutOfRange;
+  return method == EstimatorMethod::kPaper ? de.validate() : Status::kOk;
+}
+
+template <typename S>
+std::uint32_t ransac_iterations_needed(S w, std::size_t n, S confidence, std::uint32_t k_max) {
+  if (!(confidence < S(1)) || !(w > S(0))) return k_max;
+  if (w >= S(1)) return 1;
+  const S q = std::pow(w, static_cast<S>(n));  // all-inlier probability of one sample
+  if (!(q > S(0))) return k_max;
+  if (q >= S(1)) return 1;
+  const S k = std::log(S(1) - confidence) / std::log(S(1) - q);
+  if (!is_finite(k) || k >= static_cast<S>(k_max)) return k_max;
+  return k < S(1) ? 1u : static_cast<std::uint32_t>(std::ceil(k));
+}
+
+template <typename S>
+typename MotionEstimator<S>::Model MotionEstimator<S>::make_model(const Vec3<S>& sigma, const Vec3<S>& r_c) {
+  Model m;
+  m.sigma = mrp_short(sigma);
+  m.A = dcm_from_mrp(m.sigma);
+  m.r_c = r_c;
+  return m;
+}
+
+template <typename S>
+Status MotionEstimator<S>::configure(const StereoCamera<S>& camera, const EstimatorConfig<S>& config) {
+  const Status cs = camera.validate();
+  if (!ok(cs)) return cs;
+  const Status s = config.validate();
+  if (!ok(s)) return s;
+  cam_ = camera;
+  cfg_ = config;
+  configured_ = true;
+  reset();
+  return Status::kOk;
+}
+
+template <typename S>
+void MotionEstimator<S>::reset() {
+  have_prior_ = false;
+  prior_sigma_.setZero();
+  prior_r_c_.setZero();
+  rng_.reseed(cfg_.seed);
+}
+
+// Step 2 of paper 000 section 3: triangulate both frames (eq 9) and the first-order covariance
+// of every point (unit pixel noise). Rows that fail in either frame are left out.
+template <typename S>
+void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, const Vec2<S>* uvL_t1,
+                                 const Vec2<S>* uvR_t1, std::size_t count) {
+  nvalid_ = 0;
+  for (std::size_t i = 0; i < count; ++i) {
+    Vec3<S> a, b;
+    if (!ok(triangulate_parallel(cam_, uvL_t[i], uvR_t[i], a))) continue;
+    if (!ok(triangulate_parallel(cam_, uvL_t1[i], uvR_t1[i], b))) continue;
+    p0_[nvalid_] = a;
+    p1_[nvalid_] = b;
+    cov0_[nvalid_] = triangulation_covariance_unit(cam_, uvL_t[i], uvR_t[i](0));
+    cov1_[nvalid_] = triangulation_covariance_unit(cam_, uvL_t1[i], uvR_t1[i](0));
+    z0_[nvalid_] = Vec3<S>(uvL_t[i](0), uvL_t[i](1), uvR_t[i](0));
+    z1_[nvalid_] = Vec3<S>(uvL_t1[i](0), uvL_t1[i](1), uvR_t1[i](0));
+    valid_idx_[nvalid_] = static_cast<std::uint32_t>(i);
+    ++nvalid_;
+  }
+}
+
+// W_i = (A Sigma0_i A^T + Sigma1_i)^-1 for every valid point [px^2/m^2]; a point whose covariance
+// is not positive definite gets W = 0 and so can never be an inlier.
+template <typename S>
+void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Mat3<S>* W) const {
+  for (std::size_t k = 0; k < nvalid_; ++k) {
+    const Mat3<S> M = A * cov0_[k] * A.transpose() + cov1_[k];
+    if (!inverse_spd3(M, W[k])) W[k].setZero();
+  }
+}
+
+// Weighted Gauss-Newton system over the listed points. Parametrisation of a step:
+// A <- exp(-[dtheta x]) A and r_c <- r_c + A^T du, so that e <- e - [q x] dtheta + du with
+// q = A (p0 - r_c): J = [-[q x], I]. Only cheap 3x3 blocks are formed.
+template <typename S>
+struct MotionEstimator<S>::System {
+  Mat6<S> H;
+  Vec6<S> g;
+  S cost;
+};
+
+template <typename S>
+typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& m, const Mat3<S>* W,
+                                                                   const std::uint32_t* idx, std::size_t n) const {
+  Mat3<S> Htt = Mat3<S>::Zero(), Htu = Mat3<S>::Zero(), Huu = Mat3<S>::Zero();
+  Vec3<S> gt = Vec3<S>::Zero(), gu = Vec3<S>::Zero();
+  S cost = S(0);
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::uint32_t i = idx[k];
+    const Vec3<S> q = m.A * (p0_[i] - m.r_c);
+    const Vec3<S> e = p1_[i] - q;
+    const Mat3<S>& Wi = W[i];
+    const Vec3<S> We = Wi * e;
+    const Mat3<S> Q = skew(q);
+    const Mat3<S> QW = Q * Wi;   // [q x] W  (= -[q x]^T W = J_theta^T W)
+    Htt.noalias() -= QW * Q;     // J_theta^T W J_theta = -[q x] W [q x]
+    Htu += QW;
+    Huu += Wi;
+    gt += q.cross(We);           // J_theta^T W e
+    gu += We;
+    cost += e.dot(We);
+  }
+  System s;
+  s.H.template topLeftCorner<3, 3>() = Htt;
+  s.H.template topRightCorner<3, 3>() = Htu;
+  s.H.template bottomLeftCorner<3, 3>() = Htu.transpose();
+  s.H.template bottomRightCorner<3, 3>() = Huu;
+  s.g << gt, gu;
+  s.cost = cost;
+  return s;
+}
+
+template <typename S>
+S MotionEstimator<S>::cost_of(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n) const {
+  S cost = S(0);
+  for (std::size_t k = 0; k < n; ++k) {
+    const Vec3<S> e = p1_[idx[k]] - m.A * (p0_[idx[k]] - m.r_c);
+    cost += e.dot(W[idx[k]] * e);
+  }
+  return cost;
+}
+
+namespace {
+
+/// In-place Cholesky factor L (lower) of a symmetric positive-definite 6x6 matrix, fixed size and
+/// fully unrolled by the compiler (Eigen's LDLT pivots through dynamic blocks: ~10x slower here).
+/// False when a pivot is not positive relative to the matrix scale.
+template <typename S>
+bool cholesky6(const Mat6<S>& H, Mat6<S>& L) {
+  S scale = S(0);
+  for (int i = 0; i < 6; ++i) scale = H(i, i) > scale ? H(i, i) : scale;
+  if (!(scale > S(0)) || !is_finite(scale)) return false;
+  for (int j = 0; j < 6; ++j) {
+    S d = H(j, j);
+    for (int k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
+    if (!(d > S(1e-13) * scale)) return false;
+    const S ljj = std::sqrt(d);
+    L(j, j) = ljj;
+    for (int i = j + 1; i < 6; ++i) {
+      S v = H(i, j);
+      for (int k = 0; k < j; ++k) v -= L(i, k) * L(j, k);
+      L(i, j) = v / ljj;
+    }
+  }
+  return true;
+}
+
+/// Solve L L^T x = b given the Cholesky factor.
+template <typename S>
+Vec6<S> cholesky6_solve(const Mat6<S>& L, const Vec6<S>& b) {
+  Vec6<S> y;
+  for (int i = 0; i < 6; ++i) {
+    S v = b(i);
+    for (int k = 0; k < i; ++k) v -= L(i, k) * y(k);
+    y(i) = v / L(i, i);
+  }
+  Vec6<S> x;
+  for (int i = 5; i >= 0; --i) {
+    S v = y(i);
+    for (int k = i + 1; k < 6; ++k) v -= L(k, i) * x(k);
+    x(i) = v / L(i, i);
+  }
+  return x;
+}
+
+/// Solve (H + lambda diag H) delta = -g; false when not positive definite or non-finite.
+template <typename S>
+bool solve6(const Mat6<S>& H, const Vec6<S>& g, S lambda, Vec6<S>& delta) {
+  Mat6<S> Hd = H;
+  for (int i = 0; i < 6; ++i) Hd(i, i) += lambda * H(i, i);
+  Mat6<S> L;
+  if (!cholesky6(Hd, L)) return false;
+  delta = -cholesky6_solve(L, g);
+  return all_finite(delta);
+}
+
+/// Inverse of a symmetric positive-definite 6x6 matrix through its Cholesky factor.
+template <typename S>
+bool inverse6(const Mat6<S>& H, Mat6<S>& inv) {
+  Mat6<S> L;
+  if (!cholesky6(H, L)) return false;
+  for (int j = 0; j < 6; ++j) inv.col(j) = cholesky6_solve(L, Vec6<S>(Vec6<S>::Unit(j)));
+  return all_finite(inv);
+}
+
+/// Apply a step: sigma <- compose(sigma, dsigma), dsigma = tan(|dtheta|/4) dtheta/|dtheta| (the
+/// MRP of exp(-[dtheta x])), and r_c <- r_c + A^T du.
+template <typename S>
+void apply_step(const Vec6<S>& d, const Mat3<S>& A, Vec3<S>& sigma, Vec3<S>& r_c) {
+  const Vec3<S> dth = d.template head<3>();
+  const S a = dth.norm();
+  const Vec3<S> ds = a > S(0) ? Vec3<S>(dth * (std::tan(a / S(4)) / a)) : Vec3<S>::Zero();
+  sigma = mrp_compose_unchecked<S>(sigma, ds);
+  r_c += A.transpose() * d.template tail<3>();
+}
+
+}  // namespace
+
+// Gauss-Newton on sum_i e_i^T W_i e_i over the listed points with fixed weights. From a good
+// start (a RANSAC hypothesis) it converges in two or three steps; it stops when a step is below
+// 1 % of a standard deviation (delta^T H delta < 1e-4 sigma_px^2) and falls back to the previous
+// iterate if a step ever increases the cost. H_out gets the normal matrix at the returned model.
+template <typename S>
+bool MotionEstimator<S>::gauss_newton(Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n,
+                                      std::uint32_t iters, Mat6<S>* H_out) {
+  if (n < 3) return false;
+  const S tol = S(1e-4) * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px;
+  Model cur = m;
+  System sys = accumulate(cur, W, idx, n);
+  Model prev = cur;
+  Mat6<S> H_prev = sys.H;
+  S cost_prev = sys.cost;
+  for (std::uint32_t it = 0; it < iters; ++it) {
+    Vec6<S> d;
+    if (!solve6(sys.H, sys.g, S(0), d)) return false;
+    prev = cur;
+    H_prev = sys.H;
+    cost_prev = sys.cost;
+    Vec3<S> s2 = cur.sigma, r2 = cur.r_c;
+    apply_step(d, cur.A, s2, r2);
+    cur = make_model(s2, r2);
+    const S step2 = d.dot(sys.H * d);
+    if (step2 < tol || it + 1 == iters) break;  // converged or out of steps: keep the step
+    sys = accumulate(cur, W, idx, n);
+    if (sys.cost > cost_prev) {  // diverging: back to the previous iterate
+      cur = prev;
+      sys.H = H_prev;
+      break;
+    }
+  }
+  m = cur;
+  if (H_out) *H_out = sys.H;
+  return all_finite(m.sigma) && all_finite(m.r_c);
+}
+
+namespace {
+
+/// Stereo projection pi(X) = (cx + f y/x, cy + f z/x, cx + f (y - B)/x) [px] (DESIGN.md section 3)
+/// and its Jacobian; false when the point is not in front of the cameras.
+template <typename S>
+bool project_stereo(const StereoCamera<S>& c, const Vec3<S>& X, Vec3<S>& z, Mat3<S>& D) {
+  if (!(X(0) > S(0))) return false;
+  const S ix = S(1) / X(0), fx = c.focal_px * ix;
+  z << c.cx_px + fx * X(1), c.cy_px + fx * X(2), c.cx_px + fx * (X(1) - c.baseline_m);
+  D << -fx * X(1) * ix, fx, S(0),
+       -fx * X(2) * ix, S(0), fx,
+       -fx * (X(1) - c.baseline_m) * ix, fx, S(0);
+  return true;
+}
+
+}  // namespace
+
+// Two-frame bundle adjustment over the listed inliers: unknowns the motion (dtheta, du as in
+// accumulate()) and every landmark P_i at t; residuals the six pixels (u_L, v_L, u_R) at t and
+// t + 1, i.i.d. unit noise -- exactly the model of the Cramer-Rao bound (DESIGN.md section 6).
+// Each landmark's 3x3 block is eliminated (Schur complement), so one iteration costs O(n) 3x3
+// and 6x3 products. Levenberg-Marquardt damping on the reduced 6x6 system; bounded iterations.
+// H_out gets the reduced normal matrix (the motion's Fisher information times sigma_px^2).
+template <typename S>
+bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, Mat6<S>& H_out) {
+  if (n < 3) return false;
+  for (std::size_t k = 0; k < n; ++k) ba_p_[k] = p0_[idx[k]];
+  S lambda = S(1e-6);
+  S cost = S(3.0e38);
+  bool have_h = false;
+  for (std::uint32_t it = 0; it <= cfg_.bundle_iterations; ++it) {
+    // Linearise at (m, P): reduced system H dm = -b.
+    Mat6<S> H = Mat6<S>::Zero();
+    Vec6<S> b = Vec6<S>::Zero();
+    S c = S(0);
+    for (std::size_t k = 0; k < n; ++k) {
+      const std::uint32_t i = idx[k];
+      const Vec3<S> q = m.A * (ba_p_[k] - m.r_c);
+      Vec3<S> zp0, zp1;
+      Mat3<S> D0, D1;
+      if (!project_stereo(cam_, ba_p_[k], zp0, D0) || !project_stereo(cam_, q, zp1, D1)) return false;
+      const Vec3<S> r0 = zp0 - z0_[i], r1 = zp1 - z1_[i];
+      c += r0.squaredNorm() + r1.squaredNorm();
+      const Mat3<S> D1A = D1 * m.A;
+      Eigen::Matrix<S, 3, 6> G;
+      G.template leftCols<3>() = D1 * skew(q);  // dq/dtheta = [q x]
+      G.template rightCols<3>() = -D1;          // dq/du = -I
+      const Mat3<S> U = D0.transpose() * D0 + D1A.transpose() * D1A;
+      Mat3<S> Ui;
+      if (!inverse_spd3(U, Ui)) return false;
+      const Eigen::Matrix<S, 6, 3> W = G.transpose() * D1A;
+      const Vec3<S> gp = D0.transpose() * r0 + D1A.transpose() * r1;
+      const Eigen::Matrix<S, 6, 3> WUi = W * Ui;
+      H.noalias() += G.transpose() * G - WUi * W.transpose();
+      b.noalias() += G.transpose() * r1 - WUi * gp;
+      ba_uinv_[k] = Ui;
+      ba_w_[k] = W;
+      ba_gp_[k] = gp;
+    }
+    if (c > cost) {  // the last step went uphill: undo it and damp harder (bounded by the loop)
+      return have_h;  // m and P were only committed after a cost check; see below
+    }
+    cost = c;
+    H_out = H;
+    have_h = true;
+    if (it == cfg_.bundle_iterations) break;
+    Vec6<S> d;
+    if (!solve6(H, b, lambda, d)) return true;  // keep the current (already consistent) estimate
+    // Back-substitution for the landmarks and a trial step; accept only if the cost drops.
+    Vec3<S> s2 = m.sigma, rc2 = m.r_c;
+    apply_step(d, m.A, s2, rc2);
+    const Model m2 = make_model(s2, rc2);
+    S c2 = S(0);
+    bool in_front = true;
+    for (std::size_t k = 0; k < n && in_front; ++k) {
+      const Vec3<S> P2 = ba_p_[k] - ba_uinv_[k] * (ba_gp_[k] + ba_w_[k].transpose() * d);
+      Vec3<S> zp0, zp1;
+      Mat3<S> D;
+      in_front = project_stereo(cam_, P2, zp0, D) && project_stereo(cam_, Vec3<S>(m2.A * (P2 - m2.r_c)), zp1, D);
+      c2 += (zp0 - z0_[idx[k]]).squaredNorm() + (zp1 - z1_[idx[k]]).squaredNorm();
+    }
+    if (!in_front || !(c2 < cost)) {
+      lambda = lambda < S(1e-3) ? S(1e-3) : lambda * S(10);
+      continue;  // re-solve with more damping at the same linearisation point next iteration
+    }
+    for (std::size_t k = 0; k < n; ++k) ba_p_[k] -= ba_uinv_[k] * (ba_gp_[k] + ba_w_[k].transpose() * d);
+    m = m2;
+    lambda = lambda * S(0.1) > S(1e-9) ? lambda * S(0.1) : S(1e-9);
+    // Converged once a step is below 10 % of a standard deviation (H is in unit-pixel scale):
+    // H from before that step stands for the covariance (it moves by a negligible amount).
+    if (d.dot(H * d) < S(1e-2) * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px) break;
+  }
+  return have_h && all_finite(m.sigma) && all_finite(m.r_c);
+}
+
+namespace {
+
+/// Closed-form rigid motion from three points (Horn 1987, the triad method): orthonormal frames
+/// built on the triangles a0 b0 c0 and a1 b1 c1 give R = T1 T0^T, t = centroid1 - R centroid0.
+/// False for (nearly) collinear or coincident points.
+template <typename S>
+bool triad_motion(const Vec3<S>& a0, const Vec3<S>& b0, const Vec3<S>& c0, const Vec3<S>& a1,
+                  const Vec3<S>& b1, const Vec3<S>& c1, Mat3<S>& R, Vec3<S>& t) {
+  auto frame = [](const Vec3<S>& a, const Vec3<S>& b, const Vec3<S>& c, Mat3<S>& T) {
+    const Vec3<S> u = b - a, v = c - a;
+    const Vec3<S> n = u.cross(v);
+    const S nu = u.norm(), nn = n.norm();
+    if (!(nu > S(0)) || !(nn > S(1e-6) * nu * v.norm())) return false;
+    const Vec3<S> e1 = u / nu, e3 = n / nn;
+    T.col(0) = e1;
+    T.col(1) = e3.cross(e1);
+    T.col(2) = e3;
+    return true;
+  };
+  Mat3<S> T0, T1;
+  if (!frame(a0, b0, c0, T0) || !frame(a1, b1, c1, T1)) return false;
+  R = T1 * T0.transpose();
+  t = (a1 + b1 + c1) / S(3) - R * ((a0 + b0 + c0) / S(3));
+  return all_finite(R) && all_finite(t);
+}
+
+}  // namespace
+
+// Fast hypothesis: the closed-form triad motion of the first three sampled points, then one
+// weighted Gauss-Newton step over the whole sample from the better of (closed form, prior). The
+// closed form alone inherits the depth noise (0.44 m at 80 m on a 0.6 m target); the weighted
+// step moves it to what the sample's lateral (well-measured) coordinates say.
+template <typename S>
+bool MotionEstimator<S>::hypothesis_fast(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out) {
+  Model start = prior;
+  Mat3<S> R;
+  Vec3<S> t;
+  if (triad_motion(p0_[sample[0]], p0_[sample[1]], p0_[sample[2]], p1_[sample[0]], p1_[sample[1]],
+                   p1_[sample[2]], R, t)) {
+    const Model tri = make_model(mrp_from_dcm(R), Vec3<S>(-R.transpose() * t));
+    if (cost_of(tri, w_prior_, sample, n) < cost_of(prior, w_prior_, sample, n)) start = tri;
+  }
+  const System sys = accumulate(start, w_prior_, sample, n);
+  Vec6<S> d;
+  if (!solve6(sys.H, sys.g, S(1e-9), d)) return false;
+  Vec3<S> sigma = start.sigma, r_c = start.r_c;
+  apply_step(d, start.A, sigma, r_c);
+  out = make_model(sigma, r_c);
+  return all_finite(out.sigma) && all_finite(out.r_c);
+}
+
+namespace {
+
+/// The paper method's search space: x = [sigma (3), d (3)], d the displacement of the centroid
+/// c of the points in use, so that r_c = c - A^T (c + d). Rotation and translation decouple in
+/// this form (r_c itself trades 80 m x rotation), which keeps the DE box small. L is unchanged.
+template <typename S>
+Vec3<S> rc_from_displacement(const Mat3<S>& A, const Vec3<S>& c, const Vec3<S>& d) {
+  return c - A.transpose() * (c + d);
+}
+
+}  // namespace
+
+// DE minimising L (eq 13) over the listed points within a box around `centre` (box half-widths
+// de_box_* times box_scale), seeded with the centre itself.
+template <typename S>
+bool MotionEstimator<S>::de_fit(const std::uint32_t* idx, std::size_t n, const Model& centre, S box_scale,
+                                std::uint32_t generations, Model& out) {
+  Vec3<S> c = Vec3<S>::Zero();
+  for (std::size_t k = 0; k < n; ++k) c += p0_[idx[k]];
+  c /= S(n);
+  const Vec3<S> d0 = centre.A * (c - centre.r_c) - c;
+  S lo[6], hi[6], seed[6];
+  const S bs = std::tan(cfg_.de_box_rotation_rad * box_scale / S(4));
+  const S bt = cfg_.de_box_translation_m * box_scale;
+  for (int j = 0; j < 3; ++j) {
+    lo[j] = centre.sigma(j) - bs;
+    hi[j] = centre.sigma(j) + bs;
+    lo[3 + j] = d0(j) - bt;
+    hi[3 + j] = d0(j) + bt;
+    seed[j] = centre.sigma(j);
+    seed[3 + j] = d0(j);
+  }
+  const Vec3<S>* P0 = p0_;
+  const Vec3<S>* P1 = p1_;
+  auto cost = [&](const S* x) {
+    const Vec3<S> s(x[0], x[1], x[2]);
+    const Mat3<S> A = dcm_from_mrp(s);
+    const Vec3<S> rc = rc_from_displacement(A, c, Vec3<S>(x[3], x[4], x[5]));
+    S sum = S(0);
+    for (std::size_t k = 0; k < n; ++k) sum += unit_vector_residual2(A, rc, P0[idx[k]], P1[idx[k]]);
+    return sum / S(n);  // eq 13
+  };
+  DeConfig<S> dc = cfg_.de;
+  dc.generations = generations;
+  DeResult<S> res;
+  if (!ok(differential_evolution(dc, 6, lo, hi, seed, rng_, cost, de_ws_, res))) return false;
+  const Vec3<S> s(res.x[0], res.x[1], res.x[2]);
+  out = make_model(s, rc_from_displacement(dcm_from_mrp(s), c, Vec3<S>(res.x[3], res.x[4], res.x[5])));
+  return all_finite(out.r_c);
+}
+
+// Paper hypothesis (section 3, steps 3a-3c): DE on the sample within the box around the prior.
+template <typename S>
+bool MotionEstimator<S>::hypothesis_paper(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out) {
+  return de_fit(sample, n, prior, S(1), cfg_.de.generations, out);
+}
+
+// MSAC score with the prior weights: sum_i min(d_i^2, thr^2); counts d_i < thr. Stops early
+// (returns a value >= bail_out) once the partial sum can no longer beat the best so far.
+template <typename S>
+S MotionEstimator<S>::score(const Model& m, S bail_out, std::uint32_t& inliers) const {
+  const S thr2 = cfg_.inlier_threshold_px * cfg_.inlier_threshold_px;
+  S sum = S(0);
+  inliers = 0;
+  const Vec3<S> Arc = m.A * m.r_c;
+  for (std::size_t k = 0; k < nvalid_; ++k) {
+    const Vec3<S> e = p1_[k] - m.A * p0_[k] + Arc;
+    const S d2 = e.dot(w_prior_[k] * e);
+    if (d2 < thr2) {
+      sum += d2;
+      ++inliers;
+    } else {
+      sum += thr2;
+    }
+    if (sum >= bail_out) return sum;
+  }
+  return sum;
+}
+
+// Indices of the points with d_i < threshold under weights W; returns their number.
+template <typename S>
+std::size_t MotionEstimator<S>::inlier_list(const Model& m, const Mat3<S>* W, std::uint32_t* idx) const {
+  const S thr2 = cfg_.inlier_threshold_px * cfg_.inlier_threshold_px;
+  std::size_t n = 0;
+  const Vec3<S> Arc = m.A * m.r_c;
+  for (std::size_t k = 0; k < nvalid_; ++k) {
+    const Vec3<S> e = p1_[k] - m.A * p0_[k] + Arc;
+    if (e.dot(W[k] * e) < thr2) idx[n++] = static_cast<std::uint32_t>(k);
+  }
+  return n;
+}
+
+template <typename S>
+Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, const Vec2<S>* uvL_t1,
+                                    const Vec2<S>* uvR_t1, std::size_t count, EstimateResult<S>& out,
+                                    const Vec3<S>* prior_sigma, const Vec3<S>* prior_r_c,
+                                    const bool* truth_inlier) {
+  out = EstimateResult<S>();
+  auto fail = [&](Status s) {
+    out.status = s;
+    return s;
+  };
+  if (!configured_) return fail(Status::kNotInitialised);
+  if (count > cap::kMaxLandmarks) return fail(Status::kCapacityExceeded);
+  if (count > 0 && (!uvL_t || !uvR_t || !uvL_t1 || !uvR_t1)) return fail(Status::kInvalidArgument);
+  if ((prior_sigma && !all_finite(*prior_sigma)) || (prior_r_c && !all_finite(*prior_r_c)))
+    return fail(Status::kNonFinite);
+  const std::size_t n = cfg_.sample_size;
+  if (count < n) return fail(Status::kTooFewPoints);
+
+  prepare(uvL_t, uvR_t, uvL_t1, uvR_t1, count);
+  out.num_valid = static_cast<std::uint32_t>(nvalid_);
+  if (nvalid_ < n || nvalid_ < cfg_.min_inliers) return fail(Status::kTooFewPoints);
+
+  // The prior: explicit, else the last good increment, else zero motion.
+  Vec3<S> ps = Vec3<S>::Zero(), pr = Vec3<S>::Zero();
+  if (cfg_.use_previous_as_prior && have_prior_) {
+    ps = prior_sigma_;
+    pr = prior_r_c_;
+  }
+  if (prior_sigma) ps = *prior_sigma;
+  if (prior_r_c) pr = *prior_r_c;
+  const Model prior = make_model(ps, pr);
+  compute_weights(prior.A, w_prior_);
+
+  // Step 3 of section 3: bounded RANSAC with an adaptive stop. The prior is a hypothesis too: a
+  // good one (the last increment of a constant-rate tumble) already sets the adaptive bound.
+  Model best = prior;
+  std::uint32_t best_inl = 0;
+  S best_score = score(prior, S(3.0e38), best_inl);
+  const S nv = static_cast<S>(nvalid_);
+  std::uint32_t k_needed = ransac_iterations_needed(static_cast<S>(best_inl) / nv, n, cfg_.confidence,
+                                                    cfg_.max_iterations);
+  std::uint32_t it = 0, lo_done = 0;
+  bool pure_drawn = false;
+  for (it = 0; it < cfg_.max_iterations && it < k_needed; ++it) {
+    rng_.sample_distinct(scratch_, nvalid_, n, sample_);
+    if (truth_inlier) {
+      bool pure = true;
+      for (std::size_t k = 0; k < n; ++k) pure = pure && truth_inlier[valid_idx_[sample_[k]]];
+      pure_drawn = pure_drawn || pure;
+    }
+    Model h;
+    const bool okh = (cfg_.method == EstimatorMethod::kPaper) ? hypothesis_paper(sample_, n, prior, h)
+                                                              : hypothesis_fast(sample_, n, prior, h);
+    if (!okh) continue;
+    std::uint32_t inl = 0;
+    const S sc = score(h, best_score, inl);  // step 3d: the check on the points left out (and the sample)
+    if (sc >= best_score) continue;
+    best_score = sc;
+    best_inl = inl;
+    best = h;
+    // LO-RANSAC (Chum et al. 2003): one weighted step over the new best's inliers, so that the
+    // inlier count, and with it the adaptive bound, reflects the consensus set.
+    if (lo_done < kMaxLocalOptimisations) {
+      ++lo_done;
+      const std::size_t ni = inlier_list(h, w_prior_, sel_);
+      Model lo = h;
+      std::uint32_t lo_inl = 0;
+      if (gauss_newton(lo, w_prior_, sel_, ni, 1, nullptr)) {  // one step
+        const S lo_sc = score(lo, best_score, lo_inl);
+        if (lo_sc < best_score) {
+          best_score = lo_sc;
+          best_inl = lo_inl;
+          best = lo;
+        }
+      }
+    }
+    k_needed = ransac_iterations_needed(static_cast<S>(best_inl) / nv, n, cfg_.confidence, cfg_.max_iterations);
+  }
+  out.iterations = it;
+  out.consensus_inliers = best_inl;
+  out.all_inlier_sample_drawn = pure_drawn;
+  if (best_inl < cfg_.min_inliers) return fail(Status::kNoConsensus);
+
+  // Refinement on all inliers (step 3c on the consensus set), re-weighted at the current model
+  // and re-classified with those exact weights each round, at most kRefineRounds rounds.
+  Model m = best;
+  std::size_t ninl = 0;
+  std::uint32_t* cur = sel_;
+  std::uint32_t* prev = sel2_;
+  std::size_t nprev = 0;
+  Mat6<S> H = Mat6<S>::Zero();
+  bool have_h = false;
+  // Round 0 may reuse the prior weights when the best hypothesis is within 2e-4 rad of the prior:
+  // the weights change with the rotation only through A Sigma0 A^T, and by less than the
+  // lateral/depth noise ratio there (the case of a tracked, constant-rate tumble).
+  // Likewise a later round re-weights only when the refinement moved the rotation by more than that.
+  auto close = [](const Mat3<S>& a, const Mat3<S>& b) { return (a.transpose() * b).trace() > S(3) - S(4e-8); };
+  Mat3<S> A_weights = prior.A;
+  // With the bundle adjustment to follow, one weighted round is enough to start it.
+  const bool bundle = cfg_.method == EstimatorMethod::kFast && cfg_.refinement == Refinement::kBundle;
+  const int rounds = bundle ? 1 : kRefineRounds;
+  for (int round = 0; round < rounds; ++round) {
+    if (round == 0 && close(m.A, prior.A)) {
+      for (std::size_t k = 0; k < nvalid_; ++k) w_exact_[k] = w_prior_[k];
+    } else if (round == 0 || !close(m.A, A_weights)) {
+      compute_weights(m.A, w_exact_);
+      A_weights = m.A;
+    }
+    ninl = inlier_list(m, w_exact_, cur);
+    if (ninl < cfg_.min_inliers) return fail(Status::kNoConsensus);
+    bool same = round > 0 && ninl == nprev;
+    for (std::size_t k = 0; k < ninl && same; ++k) same = cur[k] == prev[k];
+    if (same && have_h) break;
+    bool okr;
+    if (cfg_.method == EstimatorMethod::kPaper) {
+      okr = cfg_.de_refine_generations == 0 || de_fit(cur, ninl, m, S(0.5), cfg_.de_refine_generations, m);
+      have_h = false;
+    } else {
+      okr = gauss_newton(m, w_exact_, cur, ninl, cfg_.refine_iterations, &H);
+      have_h = okr;
+    }
+    if (!okr) return fail(Status::kDegenerate);
+    std::uint32_t* tmp = prev;
+    prev = cur;
+    cur = tmp;
+    nprev = ninl;
+  }
+  // After the loop `prev` holds the inliers the last refinement used (or `cur`, identical, on an
+  // early exit); H is that refinement's normal matrix at (or one converged step from) m.
+  const std::uint32_t* final_idx = have_h ? prev : cur;
+  if (!have_h) H = accumulate(m, w_exact_, final_idx, ninl).H;
+  // The fast method's last step: a two-frame bundle adjustment on the consensus set, then one
+  // re-classification with the weights at its result (a second adjustment if that changed it).
+  if (bundle) {
+    for (int round = 0; round < 2; ++round) {
+      if (!bundle_adjust(m, final_idx, ninl, H)) return fail(Status::kDegenerate);
+      compute_weights(m.A, w_exact_);
+      std::uint32_t* other = (final_idx == sel_) ? sel2_ : sel_;
+      const std::size_t n2 = inlier_list(m, w_exact_, other);
+      bool same = n2 == ninl;
+      for (std::size_t k = 0; k < n2 && same; ++k) same = other[k] == final_idx[k];
+      if (same) break;
+      if (n2 < cfg_.min_inliers) return fail(Status::kNoConsensus);
+      final_idx = other;
+      ninl = n2;
+      if (round == 1 && !bundle_adjust(m, final_idx, ninl, H)) return fail(Status::kDegenerate);
+    }
+  }
+  Mat6<S> Hinv;
+  if (!inverse6(H, Hinv)) return fail(Status::kDegenerate);
+  // Covariance of (dtheta, du) -> (dtheta, dr_c) with dr_c = A^T du; times sigma_px^2.
+  Mat6<S> T = Mat6<S>::Identity();
+  T.template bottomRightCorner<3, 3>() = m.A.transpose();
+  const Mat6<S> cov = T * Hinv * T.transpose() * (cfg_.pixel_sigma_px * cfg_.pixel_sigma_px);
+  if (!all_finite(cov) || !all_finite(m.sigma) || !all_finite(m.r_c)) return fail(Status::kDegenerate);
+
+  // Report: L (eq 13) and the weighted RMS over the inliers; the per-row inlier mask.
+  S L = S(0);
+  S r2 = S(0);
+  for (std::size_t k = 0; k < ninl; ++k) {
+    const std::uint32_t i = final_idx[k];
+    L += unit_vector_residual2(m.A, m.r_c, p0_[i], p1_[i]);
+    const Vec3<S> e = p1_[i] - m.A * (p0_[i] - m.r_c);
+    r2 += e.dot(w_exact_[i] * e);
+    out.inliers[valid_idx_[i]] = true;
+  }
+  Vec3<S> c1 = Vec3<S>::Zero();
+  Mat3<S> cc = Mat3<S>::Zero();
+  for (std::size_t k = 0; k < ninl; ++k) {
+    c1 += p1_[final_idx[k]];
+    cc += cov1_[final_idx[k]];
+  }
+  out.centroid_t1_C = c1 / S(ninl);
+  out.centroid_cov = cc * (cfg_.pixel_sigma_px * cfg_.pixel_sigma_px / (S(ninl) * S(ninl)));
+  out.cost = L / S(ninl);
+  out.rms_residual_px = std::sqrt(r2 / S(ninl));
+  out.sigma = m.sigma;
+  out.r_c = m.r_c;
+  out.covariance = (cov + cov.transpose()) * S(0.5);
+  out.num_inliers = static_cast<std::uint32_t>(ninl);
+  out.status = Status::kOk;
+  prior_sigma_ = m.sigma;
+  prior_r_c_ = m.r_c;
+  have_prior_ = true;
+  return Status::kOk;
+}
+
+template class MotionEstimator<float>;
+template class MotionEstimator<double>;
+template struct EstimatorConfig<float>;
+template struct EstimatorConfig<double>;
+template std::uint32_t ransac_iterations_needed<float>(float, std::size_t, float, std::uint32_t);
+template std::uint32_t ransac_iterations_needed<double>(double, std::size_t, double, std::uint32_t);
+
+}  // namespace stereonav

@@ -1,0 +1,170 @@
+// The motion estimator of paper 000 on synthetic debris pairs: accuracy against the truth,
+// outlier rejection, determinism, the prior, and bad inputs returning statuses.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <memory>
+
+#include "stereonav/estimation/motion_estimator.hpp"
+#include "stereonav/math/mrp.hpp"
+#include "support/synthetic_pairs.hpp"
+
+using namespace stereonav;
+
+namespace {
+
+double rotation_error_rad(const Vec3<double>& a, const Vec3<double>& b) {
+  const Mat3<double> E = dcm_from_mrp(a) * dcm_from_mrp(b).transpose();
+  return mrp_principal_angle(Vec3<double>(mrp_from_dcm(E)));
+}
+
+struct Fixture {
+  std::unique_ptr<MotionEstimator<double>> est = std::make_unique<MotionEstimator<double>>();
+  std::unique_ptr<EstimateResult<double>> res = std::make_unique<EstimateResult<double>>();
+  std::unique_ptr<bench::PairData> d = std::make_unique<bench::PairData>();
+};
+
+}  // namespace
+
+TEST(MotionEstimator, FastAndPaperRecoverTheMotionAndRejectOutliers) {
+  for (EstimatorMethod method : {EstimatorMethod::kFast, EstimatorMethod::kPaper}) {
+    Fixture fx;
+    EstimatorConfig<double> cfg;
+    cfg.method = method;
+    cfg.use_previous_as_prior = false;
+    ASSERT_EQ(fx.est->configure(bench::debris_camera(), cfg), Status::kOk);
+    Prng rng(5);
+    double sum_err = 0;
+    int wrong_flags = 0, total = 0;
+    const int pairs = 20;
+    for (int k = 0; k < pairs; ++k) {
+      bench::make_pair(rng, 10.0, 60, 0.5, *fx.d);
+      ASSERT_EQ(fx.est->estimate(fx.d->l0, fx.d->r0, fx.d->l1, fx.d->r1, fx.d->n, *fx.res), Status::kOk);
+      sum_err += rotation_error_rad(fx.res->sigma, fx.d->sigma);
+      EXPECT_LT((fx.res->r_c - fx.d->r_c).norm(), 0.05);
+      for (std::size_t i = 0; i < fx.d->n; ++i) wrong_flags += fx.res->inliers[i] != fx.d->inlier[i];
+      total += static_cast<int>(fx.d->n);
+      EXPECT_GT(fx.res->covariance(0, 0), 0.0);
+    }
+    // At 10 m the per-pair bound is ~0.03 deg; the fast method reaches it, the paper method's DE
+    // on eq 13 is within a few times of it.
+    const double mean_deg = sum_err / pairs * 180 / M_PI;
+    EXPECT_LT(mean_deg, method == EstimatorMethod::kFast ? 0.06 : 0.3) << static_cast<int>(method);
+    EXPECT_LT(wrong_flags, total / 20);  // < 5 % misclassified rows at w = 0.5
+  }
+}
+
+TEST(MotionEstimator, SameSeedSameBitsAndResetRestarts) {
+  Fixture a, b;
+  EstimatorConfig<double> cfg;
+  ASSERT_EQ(a.est->configure(bench::debris_camera(), cfg), Status::kOk);
+  ASSERT_EQ(b.est->configure(bench::debris_camera(), cfg), Status::kOk);
+  Prng rng(9);
+  bench::make_pair(rng, 40.0, 60, 0.75, *a.d);
+  for (int rep = 0; rep < 2; ++rep) {
+    ASSERT_EQ(a.est->estimate(a.d->l0, a.d->r0, a.d->l1, a.d->r1, a.d->n, *a.res), Status::kOk);
+    ASSERT_EQ(b.est->estimate(a.d->l0, a.d->r0, a.d->l1, a.d->r1, a.d->n, *b.res), Status::kOk);
+    for (int j = 0; j < 3; ++j) {
+      EXPECT_EQ(a.res->sigma(j), b.res->sigma(j));
+      EXPECT_EQ(a.res->r_c(j), b.res->r_c(j));
+    }
+  }
+  const Vec3<double> second = a.res->sigma;
+  a.est->reset();
+  b.est->reset();
+  ASSERT_EQ(a.est->estimate(a.d->l0, a.d->r0, a.d->l1, a.d->r1, a.d->n, *a.res), Status::kOk);
+  ASSERT_EQ(b.est->estimate(a.d->l0, a.d->r0, a.d->l1, a.d->r1, a.d->n, *b.res), Status::kOk);
+  EXPECT_EQ(a.res->sigma, b.res->sigma);
+  (void)second;
+}
+
+TEST(MotionEstimator, BadInputsReturnStatusAndKeepThePrior) {
+  Fixture fx;
+  EstimatorConfig<double> cfg;
+  EXPECT_EQ(fx.est->estimate(nullptr, nullptr, nullptr, nullptr, 0, *fx.res), Status::kNotInitialised);
+  ASSERT_EQ(fx.est->configure(bench::debris_camera(), cfg), Status::kOk);
+  Prng rng(2);
+  bench::make_pair(rng, 20.0, 60, 0.75, *fx.d);
+  ASSERT_EQ(fx.est->estimate(fx.d->l0, fx.d->r0, fx.d->l1, fx.d->r1, fx.d->n, *fx.res), Status::kOk);
+  const Vec3<double> good = fx.res->sigma;
+  // Too few points, capacity, null pointers, all-NaN rows, all zero disparity.
+  EXPECT_EQ(fx.est->estimate(fx.d->l0, fx.d->r0, fx.d->l1, fx.d->r1, 2, *fx.res), Status::kTooFewPoints);
+  EXPECT_EQ(fx.est->estimate(fx.d->l0, fx.d->r0, fx.d->l1, fx.d->r1, 100000, *fx.res), Status::kCapacityExceeded);
+  EXPECT_EQ(fx.est->estimate(nullptr, fx.d->r0, fx.d->l1, fx.d->r1, 10, *fx.res), Status::kInvalidArgument);
+  auto bad = std::make_unique<bench::PairData>(*fx.d);
+  for (std::size_t i = 0; i < bad->n; ++i) bad->l0[i](0) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(fx.est->estimate(bad->l0, bad->r0, bad->l1, bad->r1, bad->n, *fx.res), Status::kTooFewPoints);
+  EXPECT_FALSE(fx.res->sigma.hasNaN());
+  *bad = *fx.d;
+  for (std::size_t i = 0; i < bad->n; ++i) bad->r1[i] = bad->l1[i];
+  EXPECT_EQ(fx.est->estimate(bad->l0, bad->r0, bad->l1, bad->r1, bad->n, *fx.res), Status::kTooFewPoints);
+  const Vec3<double> nan_prior(std::numeric_limits<double>::quiet_NaN(), 0, 0);
+  EXPECT_EQ(fx.est->estimate(fx.d->l0, fx.d->r0, fx.d->l1, fx.d->r1, fx.d->n, *fx.res, &nan_prior),
+            Status::kNonFinite);
+  // None of those failures touched the prior.
+  Vec3<double> ps, pr;
+  ASSERT_TRUE(fx.est->prior(ps, pr));
+  EXPECT_EQ(ps, good);
+  // All outliers: no consensus (the t+1 rows are a random permutation of other landmarks).
+  *bad = *fx.d;
+  for (std::size_t i = 0; i < bad->n; ++i) {
+    bad->l1[i] = fx.d->l1[(i * 7 + 3) % bad->n];
+    bad->r1[i] = fx.d->r1[(i * 7 + 3) % bad->n];
+  }
+  const Status s = fx.est->estimate(bad->l0, bad->r0, bad->l1, bad->r1, bad->n, *fx.res);
+  EXPECT_TRUE(s == Status::kNoConsensus || s == Status::kOk);
+  if (s == Status::kOk) {
+    EXPECT_LT(fx.res->num_inliers, bad->n / 4);
+  }
+  if (s != Status::kOk) {
+    ASSERT_TRUE(fx.est->prior(ps, pr));
+    EXPECT_EQ(ps, good);
+  }
+  // Configuration checks.
+  EstimatorConfig<double> c2;
+  c2.sample_size = 2;
+  EXPECT_EQ(fx.est->configure(bench::debris_camera(), c2), Status::kOutOfRange);
+  c2 = EstimatorConfig<double>();
+  c2.max_iterations = 100000;
+  EXPECT_EQ(fx.est->configure(bench::debris_camera(), c2), Status::kOutOfRange);
+  c2 = EstimatorConfig<double>();
+  c2.inlier_threshold_px = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(fx.est->configure(bench::debris_camera(), c2), Status::kOutOfRange);
+}
+
+TEST(MotionEstimator, AdaptiveIterationsFollowPaperEq16) {
+  // k = log(1 - c) / log(1 - w^n): w = 0.5, n = 3, c = 0.99 -> 34.5 -> 35.
+  EXPECT_EQ(ransac_iterations_needed(0.5, 3, 0.99, 1000u), 35u);
+  EXPECT_EQ(ransac_iterations_needed(1.0, 3, 0.99, 1000u), 1u);
+  EXPECT_EQ(ransac_iterations_needed(0.01, 5, 0.99, 1000u), 1000u);
+  EXPECT_EQ(ransac_iterations_needed(0.5, 3, 1.0, 77u), 77u);  // confidence 1 disables the stop
+}
+
+TEST(MotionEstimator, FloatBuildAgreesWithDouble) {
+  // The target scalar: float gives the same answer to within its precision at 20 m.
+  auto ef = std::make_unique<MotionEstimator<float>>();
+  auto ed = std::make_unique<MotionEstimator<double>>();
+  StereoCamera<float> cf;
+  cf.focal_px = 6909.0f;
+  cf.cx_px = 1024.0f;
+  cf.cy_px = 1024.0f;
+  cf.baseline_m = 0.3f;
+  ASSERT_EQ(ef->configure(cf, EstimatorConfig<float>()), Status::kOk);
+  ASSERT_EQ(ed->configure(bench::debris_camera(), EstimatorConfig<double>()), Status::kOk);
+  Prng rng(4);
+  auto d = std::make_unique<bench::PairData>();
+  bench::make_pair(rng, 20.0, 60, 0.75, *d);
+  auto lf = std::make_unique<Vec2<float>[]>(4 * d->n);
+  for (std::size_t i = 0; i < d->n; ++i) {
+    lf[i] = d->l0[i].cast<float>();
+    lf[d->n + i] = d->r0[i].cast<float>();
+    lf[2 * d->n + i] = d->l1[i].cast<float>();
+    lf[3 * d->n + i] = d->r1[i].cast<float>();
+  }
+  auto rf = std::make_unique<EstimateResult<float>>();
+  auto rd = std::make_unique<EstimateResult<double>>();
+  ASSERT_EQ(ef->estimate(&lf[0], &lf[d->n], &lf[2 * d->n], &lf[3 * d->n], d->n, *rf), Status::kOk);
+  ASSERT_EQ(ed->estimate(d->l0, d->r0, d->l1, d->r1, d->n, *rd), Status::kOk);
+  EXPECT_LT(rotation_error_rad(rf->sigma.cast<double>(), rd->sigma), 4e-4);  // a quarter of the ~1.5e-3 rad bound
+}

@@ -1,0 +1,55 @@
+// Instruction counting of the motion estimator: `estimator_instructions METHOD RANGE_M W PAIRS`.
+// The data are made first (outside the counted region); only MotionEstimator::estimate runs
+// between CALLGRIND_START_INSTRUMENTATION-free markers: run under
+//   valgrind --tool=callgrind --toggle-collect='*MotionEstimator*estimate*' ...
+// and divide the total by PAIRS (tools/bench/estimator_instructions.py does this).
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+
+#include "stereonav/estimation/motion_estimator.hpp"
+#include "support/synthetic_pairs.hpp"
+
+using namespace stereonav;
+
+int main(int argc, char** argv) {
+  if (argc < 5) {
+    std::fprintf(stderr, "usage: %s fast|paper RANGE_M W PAIRS [LANDMARKS]\n", argv[0]);
+    return 2;
+  }
+  EstimatorConfig<double> cfg;
+  cfg.method = std::strcmp(argv[1], "paper") == 0 ? EstimatorMethod::kPaper : EstimatorMethod::kFast;
+  const double range = std::atof(argv[2]), w = std::atof(argv[3]);
+  const int pairs = std::atoi(argv[4]);
+  const std::size_t landmarks = argc > 5 ? static_cast<std::size_t>(std::atoi(argv[5])) : 60;
+  if (cfg.method == EstimatorMethod::kPaper) {
+    cfg.sample_size = 5;
+    cfg.de.population = 20;
+    cfg.de.generations = 30;
+    cfg.de_refine_generations = 40;
+  }
+  if (pairs <= 0 || pairs > 10000 || !(w > 0 && w <= 1) || !(range > 1)) return 2;
+  auto data = std::make_unique<bench::PairData[]>(static_cast<std::size_t>(pairs));
+  Prng rng(7);
+  for (int k = 0; k < pairs; ++k) bench::make_pair(rng, range, landmarks, w, data[k]);
+  auto est = std::make_unique<MotionEstimator<double>>();
+  if (!ok(est->configure(bench::debris_camera(), cfg))) return 3;
+  auto res = std::make_unique<EstimateResult<double>>();
+  int fails = 0;
+  double err_sum = 0;
+  for (int k = 0; k < pairs; ++k) {
+    const auto& d = data[k];
+    est->estimate(d.l0, d.r0, d.l1, d.r1, d.n, *res);
+    if (!ok(res->status)) {
+      ++fails;
+      continue;
+    }
+    err_sum += mrp_principal_angle(Vec3<double>(mrp_from_dcm(Mat3<double>(dcm_from_mrp(res->sigma) *
+                                                                          dcm_from_mrp(d.sigma).transpose()))));
+  }
+  std::printf("{\"method\": \"%s\", \"range_m\": %g, \"w\": %g, \"pairs\": %d, \"landmarks\": %zu, \"fails\": %d, "
+              "\"mean_rot_err_deg\": %.5f}\n",
+              argv[1], range, w, pairs, landmarks, fails, err_sum / (pairs - fails) * 180 / M_PI);
+  return 0;
+}
