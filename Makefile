@@ -31,7 +31,7 @@ $(PY_STAMP): $(SETUP_STAMP) $(CORE_SRC)
 	@mkdir -p $(dir $@) && touch $@
 
 run: python
-	$(VENV)/bin/stereonav demo
+	$(VENV)/bin/stereonav run debris-approach --out out/debris-approach
 
 test: test-host test-aarch64 build-m7 test-python
 

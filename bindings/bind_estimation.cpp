@@ -1,9 +1,11 @@
 // Bindings of flight/include/stereonav/estimation: the motion estimator and its batch runner.
 #include <memory>
+#include <vector>
 #include <string>
 
 #include "common.hpp"
 #include "stereonav/estimation/motion_estimator.hpp"
+#include "stereonav/geometry/measurement_model.hpp"
 #include "stereonav/math/mrp.hpp"
 
 namespace stereonav {
@@ -274,6 +276,51 @@ void bind_estimation(py::module_& m) {
         "Run one estimator over P frame pairs in C++ (padded (P,Nmax,2) arrays, count (P,)); the prior chains\n"
         "from pair to pair as in flight. Returns a dict of arrays: status, sigma, r_c, covariance, cost,\n"
         "num_inliers, iterations, inliers (P,Nmax), all_inlier_sample_drawn. Failed pairs are NaN.");
+  m.def("de_minimize_unit_vector_cost",
+        [](const Arr& p_t, const Arr& p_t1, const Arr& lo, const Arr& hi, std::uint32_t population,
+           std::uint32_t generations, double F, double CR, const std::string& strategy, std::uint64_t seed) {
+          check_shape(p_t, "p_t", {3}, nullptr, true);
+          check_shape(p_t1, "p_t1", {3}, nullptr, true);
+          check_shape(lo, "lo", {6}, nullptr, false);
+          check_shape(hi, "hi", {6}, nullptr, false);
+          if (p_t.ndim() != 2 || p_t1.ndim() != 2 || p_t.shape(0) != p_t1.shape(0) || p_t.shape(0) < 1 ||
+              p_t.shape(0) > static_cast<py::ssize_t>(cap::kMaxLandmarks))
+            throw py::value_error("p_t and p_t1 must be (N,3) with the same N, 1 <= N <= 256");
+          const std::size_t n = static_cast<std::size_t>(p_t.shape(0));
+          std::vector<V3> a(n), b(n);
+          for (std::size_t i = 0; i < n; ++i) {
+            a[i] = V3(p_t.data()[3 * i], p_t.data()[3 * i + 1], p_t.data()[3 * i + 2]);
+            b[i] = V3(p_t1.data()[3 * i], p_t1.data()[3 * i + 1], p_t1.data()[3 * i + 2]);
+          }
+          DeConfig<double> cfg;
+          cfg.population = population;
+          cfg.generations = generations;
+          cfg.F = F;
+          cfg.CR = CR;
+          cfg.strategy = parse_strategy(strategy);
+          auto ws = std::make_unique<DeWorkspace<double>>();
+          DeResult<double> res;
+          Prng rng(seed);
+          const V3* A0 = a.data();
+          const V3* B0 = b.data();
+          auto cost = [&](const double* x) {  // eq 13 over x = [sigma, r_c]
+            return unit_vector_cost_unchecked<double>(V3(x[0], x[1], x[2]), V3(x[3], x[4], x[5]), A0, B0, nullptr, n);
+          };
+          Status st;
+          {
+            py::gil_scoped_release release;
+            st = differential_evolution(cfg, 6, lo.data(), hi.data(), nullptr, rng, cost, *ws, res);
+          }
+          throw_if_failed(st, "de_minimize_unit_vector_cost");
+          Vec6<double> x;
+          for (int i = 0; i < 6; ++i) x(i) = res.x[i];
+          return py::make_tuple(x, res.f, res.evaluations);
+        },
+        py::arg("p_t"), py::arg("p_t1"), py::arg("lo"), py::arg("hi"), py::arg("population") = 20,
+        py::arg("generations") = 40, py::arg("F") = 0.7, py::arg("CR") = 0.9, py::arg("strategy") = "rand1bin",
+        py::arg("seed") = 1,
+        "The flight DE (fixed population, bounded box) minimising the unit-vector cost L of eq 13 over\n"
+        "x = [sigma, r_c] in [lo, hi]; returns (x (6,), L, evaluations). For benchmarks against scipy.");
   m.def("ransac_iterations_needed", &ransac_iterations_needed<double>, py::arg("w"), py::arg("n"),
         py::arg("confidence"), py::arg("k_max"),
         "k = log(1 - c)/log(1 - w^n), clamped to [1, k_max] (paper 000 eq 16 with C(I,n)/C(T,n) ~ w^n).");

@@ -88,7 +88,7 @@ void bind_tracker(py::module_& m) {
   m.def("track_sequence",
         [](const StereoCamera<double>& cam, const EstimatorConfig<double>& ecfg, const TCfg& tcfg, const Arr& a,
            const Arr& b, const Arr& c, const Arr& d, py::array_t<long long, py::array::c_style | py::array::forcecast> count,
-           const Arr& t, bool tracker_prior) {
+           const Arr& t, bool tracker_prior, py::object truth_inliers) {
           const Arr* arrs[4] = {&a, &b, &c, &d};
           for (const Arr* x : arrs)
             if (x->ndim() != 3 || x->shape(2) != 2 || x->shape(0) != a.shape(0) || x->shape(1) != a.shape(1))
@@ -99,8 +99,17 @@ void bind_tracker(py::module_& m) {
           for (py::ssize_t k = 0; k < P; ++k)
             if (count.data()[k] < 0 || count.data()[k] > nmax || count.data()[k] > static_cast<long long>(cap::kMaxLandmarks))
               throw py::value_error("count[" + std::to_string(k) + "] out of range");
+          py::array_t<bool, py::array::c_style | py::array::forcecast> truth;
+          const bool have_truth = !truth_inliers.is_none();
+          if (have_truth) {
+            truth = truth_inliers.cast<py::array_t<bool, py::array::c_style | py::array::forcecast>>();
+            if (truth.ndim() != 2 || truth.shape(0) != P || truth.shape(1) != nmax)
+              throw py::value_error("truth_inliers must be (P, Nmax) bool");
+          }
           auto est = std::make_unique<MotionEstimator<double>>();
           throw_if_failed(est->configure(cam, ecfg), "track_sequence: estimator");
+          py::array_t<bool> inl({P, nmax}), pure(P);
+          bool tbuf[cap::kMaxLandmarks];
           auto trk = std::make_unique<Trk>();
           throw_if_failed(trk->configure(tcfg), "track_sequence: tracker");
           py::array_t<std::uint8_t> st(P), tst(P);
@@ -120,7 +129,13 @@ void bind_tracker(py::module_& m) {
               load(d.data() + off, n, buf->r1);
               V3 ps, pr;
               const bool have = tracker_prior && trk->predict_increment(ps, pr);
-              est->estimate(buf->l0, buf->r0, buf->l1, buf->r1, n, *r, have ? &ps : nullptr, have ? &pr : nullptr);
+              if (have_truth)
+                for (std::size_t i = 0; i < n; ++i) tbuf[i] = truth.data()[k * nmax + static_cast<py::ssize_t>(i)];
+              est->estimate(buf->l0, buf->r0, buf->l1, buf->r1, n, *r, have ? &ps : nullptr, have ? &pr : nullptr,
+                            have_truth ? tbuf : nullptr);
+              for (py::ssize_t i = 0; i < nmax; ++i)
+                inl.mutable_data()[k * nmax + i] = i < static_cast<py::ssize_t>(n) && r->inliers[i];
+              pure.mutable_data()[k] = r->all_inlier_sample_drawn;
               const Status ts = trk->update(*r, t.data()[k]);
               const auto& S = trk->state();
               const bool good = ok(r->status);
@@ -157,10 +172,12 @@ void bind_tracker(py::module_& m) {
           out["confidence"] = conf;
           out["num_inliers"] = ninl;
           out["iterations"] = iters;
+          out["inliers"] = inl;
+          out["all_inlier_sample_drawn"] = pure;
           return out;
         },
         py::arg("camera"), py::arg("estimator_config"), py::arg("tracker_config"), py::arg("uvL_t"), py::arg("uvR_t"),
-        py::arg("uvL_t1"), py::arg("uvR_t1"), py::arg("count"), py::arg("t"), py::arg("tracker_prior") = true,
+        py::arg("uvL_t1"), py::arg("uvR_t1"), py::arg("count"), py::arg("t"), py::arg("tracker_prior") = true, py::arg("truth_inliers") = py::none(),
         "Estimator + tracker over P frame pairs in C++ (the flight pipeline's measurement path). t (P,) [s] is\n"
         "the time of each pair's later frame. With tracker_prior the constant-rate prediction seeds each\n"
         "estimate. Returns a dict of per-pair arrays (increments, omega [rad/s], centroid [m], sigmas).");

@@ -2,7 +2,12 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+
+# One BLAS thread per process: campaigns parallelise over processes (before numpy is imported).
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -11,12 +16,121 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return demo_main()
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from stereonav.montecarlo.campaign import DEFAULT_TRIAL_FN, CampaignConfig, ConfigMismatch, run_campaign
+    from stereonav.montecarlo.trials import limit_frames
+    from stereonav.sim.scenario import PresetError, apply_override, load_preset
+
+    try:
+        overrides: dict = {}
+        for s in args.set or []:
+            overrides = apply_override(s, overrides)
+        preset = load_preset(args.scenario, overrides)
+    except PresetError as exc:
+        print(f"stereonav run: {exc}", file=sys.stderr)
+        return 2
+    mc = preset.get("montecarlo", {})
+    trials = args.trials if args.trials is not None else int(mc.get("trials", 100))
+    seed = args.seed if args.seed is not None else int(mc.get("seed", 0))
+    method = args.method or preset.get("estimator", {}).get("method", "fast")
+    frames = args.frames if args.frames is not None else mc.get("frames")
+    if frames is not None:
+        preset = limit_frames(preset, int(frames))
+    out = args.out or os.path.join("out", preset["scenario"]["name"])
+    try:
+        cfg = CampaignConfig(scenario=preset["scenario"]["name"], preset=preset, trials=trials, seed=seed,
+                             method=method, mode=args.mode, frames=frames, overrides=overrides,
+                             trial_fn=args.trial_fn or DEFAULT_TRIAL_FN)
+        res = run_campaign(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress,
+                           report=not args.no_report, retry_errors=args.retry_errors)
+    except ConfigMismatch as exc:
+        print(f"stereonav run: {exc}", file=sys.stderr)
+        return 3
+    except ValueError as exc:
+        print(f"stereonav run: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    s = res.summary
+    t = res.timing
+    print(f"campaign {cfg.scenario}: {s['trials']['ok']} ok / {s['trials']['error']} error trials, "
+          f"{s['pairs']['scored']} scored pairs, {s['pairs']['failures']} failures; "
+          f"ran {res.ran} trials in {t['wall_s']:.1f} s")
+    for b in s["range_bins"]:
+        if b["scored"]:
+            lo, hi = b["range_m"]
+            rot, rc, cr = b["rotation_deg"], b["translation_rc_m"], b["cramer_rao"]
+            ratio = cr["rotation"]["rms_ratio"]
+            print(f"  range [{lo:g}, {'inf' if hi is None else format(hi, 'g')}) m: {b['scored']} pairs, "
+                  f"rotation RMS {_f(rot['rms'])} max {_f(rot['max'])} deg, r_c RMS {_f(rc['rms'])} "
+                  f"max {_f(rc['max'])} m, CRB ratio rot RMS {_f(ratio)} median {_f(cr['rotation']['median_ratio'])}")
+    print(f"summary: {res.out_dir / 'summary.json'}")
+    if res.report is not None:
+        print(f"report:  {res.report.resolve()}")
+    return 0
+
+
+def _f(x) -> str:
+    return "-" if x is None else f"{x:.4g}"
+
+
+def _cmd_ransac_table(args: argparse.Namespace) -> int:
+    from stereonav.montecarlo.ransac import run_ransac_table
+
+    res = run_ransac_table(args.out, trials=args.trials, method=args.method, seed=args.seed,
+                           workers=args.workers, progress=not args.no_progress, interval_trials=args.interval_trials)
+    print(res["recommendations_text"])
+    print(f"table: {res['json_path']}")
+    print(f"plot:  {res['plot_path']}")
+    print(f"recommendations: {res['md_path']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="stereonav", description="stereonav: stereo motion determination of an "
                                 "uncooperative target - simulation, Monte Carlo, reports.")
     sub = p.add_subparsers(dest="command", required=True)
     d = sub.add_parser("demo", help="end-to-end demo of the flight stages (triangulation, cost)")
     d.set_defaults(func=_cmd_demo)
+
+    r = sub.add_parser("run", help="Monte Carlo campaign of a scenario preset (resumable; see docs/montecarlo.md)",
+                       description="Run N seeded trials of a preset with its [montecarlo] dispersions, storing each "
+                       "finished trial in OUT/campaign.sqlite; re-run the same command to resume an interrupted "
+                       "campaign. Writes OUT/summary.json, OUT/timing.json and OUT/report.html.")
+    r.add_argument("scenario", help="preset name (sim/stereonav/presets/NAME.toml) or path to a .toml")
+    r.add_argument("--trials", type=int, default=None, help="number of trials (default: preset montecarlo.trials)")
+    r.add_argument("--seed", type=int, default=None, help="base seed; trial i uses a seed derived from (seed, i) "
+                   "(default: preset montecarlo.seed)")
+    r.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1),
+                   help="local worker processes (1 = in-process; default: CPU count)")
+    r.add_argument("--out", default=None, help="campaign directory (default: out/SCENARIO)")
+    r.add_argument("--method", choices=("fast", "paper"), default=None,
+                   help="frame-linking estimator (default: preset estimator.method)")
+    r.add_argument("--mode", choices=("measurements", "images"), default="measurements",
+                   help="inject simulated measurements, or render stereo images and run the image front-end")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a preset value (repeatable), "
+                   "e.g. --set camera.baseline_m=0.5")
+    r.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on a Dask distributed cluster (e.g. tcp://10.0.0.5:8786) instead of local processes")
+    r.add_argument("--frames", type=int, default=None, help="frames per trial (default: preset montecarlo.frames, "
+                   "else the preset's full duration)")
+    r.add_argument("--retry-errors", action="store_true", help="on resume, re-run trials stored with status 'error'")
+    r.add_argument("--no-report", action="store_true", help="skip report.html and the plots")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--trial-fn", default=None, metavar="MODULE:FUNCTION", help=argparse.SUPPRESS)
+    r.set_defaults(func=_cmd_run)
+
+    t = sub.add_parser("ransac-table", help="paper 000's RANSAC failure study: analytic (1-q)^k beside the "
+                       "flight estimator's empirical rate")
+    t.add_argument("--out", default="out/ransac-table", help="output directory (default: out/ransac-table)")
+    t.add_argument("--trials", type=int, default=200, help="estimator runs per cell (default: 200)")
+    t.add_argument("--method", choices=("fast", "paper"), default="fast", help="estimator method (default: fast)")
+    t.add_argument("--seed", type=int, default=0, help="base seed (default: 0)")
+    t.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1), help="local worker processes")
+    t.add_argument("--interval-trials", type=int, default=2, help="debris trials per key-frame spacing for the "
+                   "check of the paper's third recommendation (0 = skip; default: 2)")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.set_defaults(func=_cmd_ransac_table)
     return p
 
 
