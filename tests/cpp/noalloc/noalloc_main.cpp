@@ -11,6 +11,7 @@
 #include <new>
 
 #include "stereonav/estimation/motion_estimator.hpp"
+#include "stereonav/estimation/motion_tracker.hpp"
 #include "support/synthetic_pairs.hpp"
 
 extern "C" {
@@ -60,6 +61,7 @@ static MotionEstimator<double> g_fast;
 static MotionEstimator<double> g_paper;
 static MotionEstimator<float> g_fast_f;
 static EstimateResult<double> g_res;
+static MotionTracker<double> g_tracker;
 static EstimateResult<float> g_res_f;
 static bench::PairData g_pair;
 static Vec2<float> g_pf[4][bench::PairData::kMax];
@@ -79,7 +81,7 @@ int main() {
   camf.cy_px = 1024.0f;
   camf.baseline_m = 0.3f;
   if (!ok(g_fast.configure(bench::debris_camera(), cfg)) || !ok(g_paper.configure(bench::debris_camera(), paper)) ||
-      !ok(g_fast_f.configure(camf, EstimatorConfig<float>())))
+      !ok(g_fast_f.configure(camf, EstimatorConfig<float>())) || !ok(g_tracker.configure(TrackerConfig<double>())))
     return 2;
   Prng rng(2026);
 
@@ -103,7 +105,11 @@ int main() {
     const double range = 80.0 - 75.0 * k / frames;  // the approach, 80 m -> 5 m
     const double w = (k % 3 == 0) ? 0.25 : ((k % 3 == 1) ? 0.5 : 0.75);
     bench::make_pair(rng, range, 60, w, g_pair);
-    good += ok(g_fast.estimate(g_pair.l0, g_pair.r0, g_pair.l1, g_pair.r1, g_pair.n, g_res));
+    Vec3<double> ps, pr;
+    const bool have = g_tracker.predict_increment(ps, pr);
+    good += ok(g_fast.estimate(g_pair.l0, g_pair.r0, g_pair.l1, g_pair.r1, g_pair.n, g_res, have ? &ps : nullptr,
+                               have ? &pr : nullptr));
+    g_tracker.update(g_res, 0.1 * (k + 1));
     if (k % 20 == 0) g_paper.estimate(g_pair.l0, g_pair.r0, g_pair.l1, g_pair.r1, g_pair.n, g_res);
     for (std::size_t i = 0; i < g_pair.n; ++i) {
       g_pf[0][i] = g_pair.l0[i].cast<float>();
