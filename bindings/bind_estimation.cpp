@@ -110,7 +110,7 @@ void bind_estimation(py::module_& m) {
                                      "de_generations 1..1000, 0 < F <= 2, 0 <= CR <= 1)");
              return c;
            }),
-           py::kw_only(), py::arg("method") = "fast", py::arg("sample_size") = 3, py::arg("max_iterations") = 200,
+           py::kw_only(), py::arg("method") = "fast", py::arg("sample_size") = 3, py::arg("max_iterations") = 500,
            py::arg("confidence") = 0.999, py::arg("inlier_threshold_px") = 0.4, py::arg("pixel_sigma_px") = 0.1,
            py::arg("min_inliers") = 6, py::arg("refine_iterations") = 10, py::arg("refinement") = "bundle",
            py::arg("bundle_iterations") = 2, py::arg("de_population") = 20,

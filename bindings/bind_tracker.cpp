@@ -28,7 +28,7 @@ void bind_tracker(py::module_& m) {
   py::class_<TCfg>(m, "TrackerConfig", "Configuration of MotionTracker (constant-rate tumble, key frames).")
       .def(py::init([](double dt_s, std::uint32_t key_frame_spacing, double omega_noise, double accel_noise,
                        double centroid_bias_sigma_m, double gate_chi2, double initial_omega_sigma,
-                       double initial_velocity_sigma) {
+                       double initial_velocity_sigma, double min_increment_snr) {
              TCfg c;
              c.dt_s = dt_s;
              c.key_frame_spacing = key_frame_spacing;
@@ -38,6 +38,7 @@ void bind_tracker(py::module_& m) {
              c.gate_chi2 = gate_chi2;
              c.initial_omega_sigma = initial_omega_sigma;
              c.initial_velocity_sigma = initial_velocity_sigma;
+             c.min_increment_snr = min_increment_snr;
              const Status s = c.validate();
              if (!ok(s))
                throw py::value_error(std::string("TrackerConfig: ") + to_string(s) +
@@ -47,7 +48,8 @@ void bind_tracker(py::module_& m) {
            }),
            py::kw_only(), py::arg("dt_s") = 0.1, py::arg("key_frame_spacing") = 1, py::arg("omega_noise") = 1e-7,
            py::arg("accel_noise") = 1e-6, py::arg("centroid_bias_sigma_m") = 0.05, py::arg("gate_chi2") = 16.27,
-           py::arg("initial_omega_sigma") = 0.2, py::arg("initial_velocity_sigma") = 1.0)
+           py::arg("initial_omega_sigma") = 0.2, py::arg("initial_velocity_sigma") = 1.0,
+           py::arg("min_increment_snr") = 3.0)
       .def_readonly("dt_s", &TCfg::dt_s)
       .def_readonly("key_frame_spacing", &TCfg::key_frame_spacing);
 
@@ -56,6 +58,7 @@ void bind_tracker(py::module_& m) {
       .def_readonly("frames", &TrackerState<double>::frames)
       .def_readonly("accepted", &TrackerState<double>::accepted)
       .def_readonly("rejected", &TrackerState<double>::rejected)
+      .def_readonly("weak", &TrackerState<double>::weak)
       .def_readonly("omega_TC_C", &TrackerState<double>::omega_TC_C, "[rad/s]")
       .def_readonly("omega_cov", &TrackerState<double>::omega_cov, "[rad^2/s^2]")
       .def_readonly("sigma_acc", &TrackerState<double>::sigma_acc, "attitude since frame 0 (MRP)")

@@ -86,6 +86,12 @@ def _cmd_ransac_table(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_accuracy(args: argparse.Namespace) -> int:
+    from stereonav.accuracy import main as accuracy_main
+
+    return accuracy_main(args.out, args.pairs, args.workers, tuple(args.methods.split(",")), args.tracker)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="stereonav", description="stereonav: stereo motion determination of an "
                                 "uncooperative target - simulation, Monte Carlo, reports.")
@@ -120,6 +126,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--trial-fn", default=None, metavar="MODULE:FUNCTION", help=argparse.SUPPRESS)
     r.set_defaults(func=_cmd_run)
 
+    a = sub.add_parser("accuracy", help="estimator accuracy against the Cramer-Rao bound by range and inlier ratio")
+    a.add_argument("--out", default="out/accuracy", help="output folder (JSON, markdown table, plot)")
+    a.add_argument("--pairs", type=int, default=200, help="frame pairs per cell (default 200)")
+    a.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    a.add_argument("--methods", default="fast,paper", help="comma-separated methods (default fast,paper)")
+    a.add_argument("--tracker", action="store_true",
+                   help="instead: the tracker study (key-frame spacing, constant-rate prior) on the debris trajectory")
+    a.set_defaults(func=_cmd_accuracy)
     t = sub.add_parser("ransac-table", help="paper 000's RANSAC failure study: analytic (1-q)^k beside the "
                        "flight estimator's empirical rate")
     t.add_argument("--out", default="out/ransac-table", help="output directory (default: out/ransac-table)")

@@ -40,12 +40,13 @@ TEST(MotionTracker, ConvergesOnConstantTumbleAndComposesAttitude) {
   ASSERT_EQ(trk.configure(cfg), Status::kOk);
   const Vec3<double> w(0.0, 0.0698, 0.0698);  // (0, 4, 4) deg/s
   Prng rng(1);
-  const double sd = 0.002;  // rad per increment
+  const double sd = 0.001;  // rad per increment and axis: |phi| / sigma_rot = 5.7 > min_increment_snr
   for (int k = 1; k <= 500; ++k) ASSERT_NE(trk.update(perfect_increment(w, 0.1, sd, &rng), 0.1 * k), Status::kBadTime);
   const auto& s = trk.state();
-  // 500 measurements of sd/dt = 0.02 rad/s per axis-ish: the filter is ~20x better than one.
-  EXPECT_LT((s.omega_TC_C - w).norm(), 0.004);
-  EXPECT_LT(std::sqrt(s.omega_cov.trace()), 0.004);
+  // 500 measurements of sd/dt = 0.01 rad/s per axis: the filter is ~20x better than one.
+  EXPECT_LT((s.omega_TC_C - w).norm(), 0.002);
+  EXPECT_LT(std::sqrt(s.omega_cov.trace()), 0.002);
+  EXPECT_EQ(s.weak, 0u);
   EXPECT_GT(s.accepted, 480u);
   // Composed attitude ~ the rotation by w over 50 s (errors accumulate as a random walk).
   const Vec3<double> phi = -w * 50.0;  // passive rotation vector
@@ -56,6 +57,19 @@ TEST(MotionTracker, ConvergesOnConstantTumbleAndComposesAttitude) {
   Vec3<double> added = Vec3<double>::Zero();
   for (int k = 0; k < 500; ++k) added += MotionTracker<double>::increment_from_rate(w, 0.1);
   EXPECT_GT(mrp_principal_angle(Vec3<double>(mrp_from_dcm(Mat3<double>(dcm_from_mrp(added) * truth.transpose())))), 0.5);
+}
+
+TEST(MotionTracker, WeakIncrementsDoNotMakeAConfidentRate) {
+  // Increments whose rotation is within ~1 sigma of zero (the far-range regime) are not averaged
+  // into the rate: the tracker's sigma stays at its prior instead of shrinking around a biased value.
+  MotionTracker<double> trk;
+  ASSERT_EQ(trk.configure(TrackerConfig<double>()), Status::kOk);
+  const Vec3<double> w(0.0, 0.0698, 0.0698);
+  Prng rng(2);
+  for (int k = 1; k <= 300; ++k) EXPECT_EQ(trk.update(perfect_increment(w, 0.1, 0.008, &rng), 0.1 * k), Status::kRejected);
+  EXPECT_EQ(trk.state().weak, 300u);
+  EXPECT_GT(std::sqrt(trk.state().omega_cov.trace()), 0.2);
+  EXPECT_EQ(trk.state().confidence, 0.0);
 }
 
 TEST(MotionTracker, KeyFramesComposeOntoTheFrameKBack) {

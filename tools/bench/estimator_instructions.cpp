@@ -15,7 +15,7 @@ using namespace stereonav;
 
 int main(int argc, char** argv) {
   if (argc < 5) {
-    std::fprintf(stderr, "usage: %s fast|paper RANGE_M W PAIRS [LANDMARKS]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s fast|paper RANGE_M W PAIRS [LANDMARKS [NP G G_REFINE N]]\n", argv[0]);
     return 2;
   }
   EstimatorConfig<double> cfg;
@@ -23,11 +23,12 @@ int main(int argc, char** argv) {
   const double range = std::atof(argv[2]), w = std::atof(argv[3]);
   const int pairs = std::atoi(argv[4]);
   const std::size_t landmarks = argc > 5 ? static_cast<std::size_t>(std::atoi(argv[5])) : 60;
-  if (cfg.method == EstimatorMethod::kPaper) {
-    cfg.sample_size = 5;
-    cfg.de.population = 20;
-    cfg.de.generations = 30;
-    cfg.de_refine_generations = 40;
+  // Optional overrides: NP G G_refine n (paper method), e.g. "12 20 30 3".
+  if (argc > 9) {
+    cfg.de.population = static_cast<std::uint32_t>(std::atoi(argv[6]));
+    cfg.de.generations = static_cast<std::uint32_t>(std::atoi(argv[7]));
+    cfg.de_refine_generations = static_cast<std::uint32_t>(std::atoi(argv[8]));
+    cfg.sample_size = static_cast<std::uint32_t>(std::atoi(argv[9]));
   }
   if (pairs <= 0 || pairs > 10000 || !(w > 0 && w <= 1) || !(range > 1)) return 2;
   auto data = std::make_unique<bench::PairData[]>(static_cast<std::size_t>(pairs));

@@ -96,6 +96,7 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
     if (!ok(triangulate_parallel(cam_, uvL_t1[i], uvR_t1[i], b))) continue;
     p0_[nvalid_] = a;
     p1_[nvalid_] = b;
+    m1_[nvalid_] = unit_vector(b);  // eq 10
     cov0_[nvalid_] = triangulation_covariance_unit(cam_, uvL_t[i], uvR_t[i](0));
     cov1_[nvalid_] = triangulation_covariance_unit(cam_, uvL_t1[i], uvR_t1[i](0));
     z0_[nvalid_] = Vec3<S>(uvL_t[i](0), uvL_t[i](1), uvR_t[i](0));
@@ -458,13 +459,16 @@ bool MotionEstimator<S>::de_fit(const std::uint32_t* idx, std::size_t n, const M
     seed[3 + j] = d0(j);
   }
   const Vec3<S>* P0 = p0_;
-  const Vec3<S>* P1 = p1_;
+  const Vec3<S>* M1 = m1_;
   auto cost = [&](const S* x) {
     const Vec3<S> s(x[0], x[1], x[2]);
     const Mat3<S> A = dcm_from_mrp(s);
     const Vec3<S> rc = rc_from_displacement(A, c, Vec3<S>(x[3], x[4], x[5]));
     S sum = S(0);
-    for (std::size_t k = 0; k < n; ++k) sum += unit_vector_residual2(A, rc, P0[idx[k]], P1[idx[k]]);
+    for (std::size_t k = 0; k < n; ++k) {
+      const Vec3<S> d = P0[idx[k]] - rc;
+      sum += (M1[idx[k]] - A * (d / d.norm())).squaredNorm();  // eq 11 against eq 10
+    }
     return sum / S(n);  // eq 13
   };
   DeConfig<S> dc = cfg_.de;
@@ -632,6 +636,8 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
     if (same && have_h) break;
     bool okr;
     if (cfg_.method == EstimatorMethod::kPaper) {
+      // DE on eq 13 over all inliers in a box of half the sample box around the best hypothesis
+      // (step 3c of section 3 applied to the consensus set).
       okr = cfg_.de_refine_generations == 0 || de_fit(cur, ninl, m, S(0.5), cfg_.de_refine_generations, m);
       have_h = false;
     } else {

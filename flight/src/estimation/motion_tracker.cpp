@@ -16,6 +16,7 @@ Status TrackerConfig<S>::validate() const {
   if (!(omega_noise >= S(0)) || !(accel_noise >= S(0)) || !(centroid_bias_sigma_m >= S(0))) return Status::kOutOfRange;
   if (!is_finite(omega_noise) || !is_finite(accel_noise) || !is_finite(centroid_bias_sigma_m)) return Status::kOutOfRange;
   if (!(gate_chi2 > S(0)) || !(initial_omega_sigma > S(0)) || !(initial_velocity_sigma > S(0))) return Status::kOutOfRange;
+  if (!(min_increment_snr >= S(0)) || !is_finite(min_increment_snr)) return Status::kOutOfRange;
   return Status::kOk;
 }
 
@@ -103,10 +104,16 @@ Status MotionTracker<S>::update(const EstimateResult<S>& inc, S t_s) {
     const Mat3<S> R = inc.covariance.template topLeftCorner<3, 3>() *
                       (static_cast<S>(K) / (dt_inc * dt_inc));
     st_.last_rot_sigma_rad = std::sqrt(inc.covariance.template topLeftCorner<3, 3>().trace());
+    const S snr = (z.norm() * dt_inc) / (st_.last_rot_sigma_rad > S(0) ? st_.last_rot_sigma_rad : S(1));
+    const bool weak = cfg_.min_increment_snr > S(0) && snr < cfg_.min_increment_snr;
+    if (weak) ++st_.weak;
     const Vec3<S> y = z - st_.omega_TC_C;
     const Mat3<S> Sm = st_.omega_cov + R;
     Mat3<S> Si;
-    if (!inverse_spd3(Sm, Si)) {
+    if (weak) {
+      result = Status::kRejected;  // uninformative about the rate: propagate, keep sigma honest
+      incr = inc.sigma;            // still the best estimate of this increment's attitude change
+    } else if (!inverse_spd3(Sm, Si)) {
       result = Status::kNotPositiveDefinite;
     } else {
       const S nis = y.dot(Si * y);
@@ -128,7 +135,7 @@ Status MotionTracker<S>::update(const EstimateResult<S>& inc, S t_s) {
       }
     }
     // Centroid: the mean of the inlier points at t (visible surface), bias variance added.
-    if (ok(result) && all_finite(inc.centroid_t1_C)) {
+    if ((ok(result) || weak) && all_finite(inc.centroid_t1_C)) {
       Mat3<S> Rc = inc.centroid_cov + Mat3<S>::Identity() * (cfg_.centroid_bias_sigma_m * cfg_.centroid_bias_sigma_m);
       if (!st_.centroid_initialised) {
         st_.r_centroid_C = inc.centroid_t1_C;

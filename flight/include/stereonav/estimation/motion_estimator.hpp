@@ -32,7 +32,7 @@ template <typename S>
 struct EstimatorConfig {
   EstimatorMethod method = EstimatorMethod::kFast;
   std::uint32_t sample_size = 3;        //!< n points per RANSAC sample (3..cap::kMaxSampleSize)
-  std::uint32_t max_iterations = 200;   //!< k, hard bound (1..cap::kMaxRansacIterations)
+  std::uint32_t max_iterations = 500;   //!< k, hard bound (1..cap::kMaxRansacIterations)
   S confidence = S(0.999);              //!< adaptive stop once (1 - w^n)^k <= 1 - confidence; 1 disables
   S inlier_threshold_px = S(0.4);       //!< [px] on the covariance-weighted residual (see residual_px)
   S pixel_sigma_px = S(0.1);            //!< [px] pixel noise, scales the reported covariance
@@ -137,6 +137,7 @@ class MotionEstimator {
   std::uint32_t valid_idx_[cap::kMaxLandmarks];
   Vec3<S> p0_[cap::kMaxLandmarks];
   Vec3<S> p1_[cap::kMaxLandmarks];
+  Vec3<S> m1_[cap::kMaxLandmarks];  //!< unit vectors of p1 (eq 10), computed once per call
   Vec3<S> z0_[cap::kMaxLandmarks];  //!< [px] measured (u_L, v_L, u_R) at t
   Vec3<S> z1_[cap::kMaxLandmarks];  //!< [px] measured (u_L, v_L, u_R) at t + 1
   // Bundle-adjustment scratch: landmark estimates and the per-landmark Schur blocks.

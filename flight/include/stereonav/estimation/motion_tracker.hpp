@@ -25,6 +25,11 @@ struct TrackerConfig {
   S gate_chi2 = S(16.27);                //!< chi-square(3) gate, 99.9 %, on each innovation
   S initial_omega_sigma = S(0.2);        //!< [rad/s] prior uncertainty of the rate
   S initial_velocity_sigma = S(1.0);     //!< [m/s] prior uncertainty of the centroid velocity
+  /// Increments whose rotation is less than this many of its own sigmas (|phi| / sigma_rot) do not
+  /// update the rate: at long range a single pair is near the bas-relief ambiguity and its
+  /// increment is biased towards the estimator's starting point (docs/results.md), so averaging
+  /// many of them would give a confident wrong rate. 0 disables.
+  S min_increment_snr = S(3);
   Status validate() const;
 };
 
@@ -33,6 +38,7 @@ struct TrackerState {
   Status status = Status::kNotInitialised;  //!< of the last update
   std::uint64_t frames = 0;                 //!< updates received
   std::uint32_t accepted = 0, rejected = 0; //!< rate updates accepted / gated out
+  std::uint32_t weak = 0;                   //!< increments below min_increment_snr (not used for the rate)
   bool rate_initialised = false, centroid_initialised = false;
   Vec3<S> omega_TC_C = Vec3<S>::Zero();     //!< [rad/s] angular velocity of the target in C
   Mat3<S> omega_cov = Mat3<S>::Zero();      //!< [rad^2/s^2]
