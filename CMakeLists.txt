@@ -30,6 +30,11 @@ if(STEREONAV_BARE_METAL)
   set(STEREONAV_BUILD_APP OFF CACHE BOOL "" FORCE)
 endif()
 
+if(STEREONAV_BUILD_VISION)
+  message(FATAL_ERROR "STEREONAV_BUILD_VISION: the OpenCV image front-end (flight/vision) is not part of "
+                      "this version yet; configure without it (the option and the folder are reserved for it).")
+endif()
+
 add_subdirectory(flight)
 
 if(STEREONAV_BUILD_TESTS)
