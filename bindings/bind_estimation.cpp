@@ -42,16 +42,6 @@ struct PyResult {
   py::array_t<bool> inliers;
 };
 
-/// Copy four (N,2) arrays into fixed-capacity buffers; ValueError on shape or capacity problems.
-struct Frames {
-  V2 l0[cap::kMaxLandmarks], r0[cap::kMaxLandmarks], l1[cap::kMaxLandmarks], r1[cap::kMaxLandmarks];
-  std::size_t n = 0;
-};
-
-void load_rows(const double* a, std::size_t n, V2* out) {
-  for (std::size_t i = 0; i < n; ++i) out[i] = V2(a[2 * i], a[2 * i + 1]);
-}
-
 void check_four(const Arr& a, const Arr& b, const Arr& c, const Arr& d) {
   const char* names[4] = {"uvL_t", "uvR_t", "uvL_t1", "uvR_t1"};
   const Arr* arrs[4] = {&a, &b, &c, &d};
@@ -159,11 +149,8 @@ void bind_estimation(py::module_& m) {
               py::object prior_r_c, py::object truth_inliers) {
              check_four(a, b, c, d);
              const std::size_t n = static_cast<std::size_t>(a.shape(0));
-             auto fr = std::make_unique<Frames>();
-             load_rows(a.data(), n, fr->l0);
-             load_rows(b.data(), n, fr->r0);
-             load_rows(c.data(), n, fr->l1);
-             load_rows(d.data(), n, fr->r1);
+             auto fr = std::make_unique<PairRows>();
+             fr->load(a, b, c, d, 0, n);
              V3 ps, pr;
              const V3* pps = nullptr;
              const V3* ppr = nullptr;
@@ -204,31 +191,17 @@ void bind_estimation(py::module_& m) {
 
   m.def("estimate_sequence",
         [](const StereoCamera<double>& cam, const Cfg& cfg, const Arr& a, const Arr& b, const Arr& c, const Arr& d,
-           py::array_t<long long, py::array::c_style | py::array::forcecast> count, py::object truth_inliers) {
-          const Arr* arrs[4] = {&a, &b, &c, &d};
-          for (const Arr* x : arrs)
-            if (x->ndim() != 3 || x->shape(2) != 2 || x->shape(0) != a.shape(0) || x->shape(1) != a.shape(1))
-              throw py::value_error("uvL_t, uvR_t, uvL_t1, uvR_t1 must all be (P, Nmax, 2) arrays");
-          const py::ssize_t P = a.shape(0), nmax = a.shape(1);
-          if (count.ndim() != 1 || count.shape(0) != P) throw py::value_error("count must be (P,)");
-          py::array_t<bool, py::array::c_style | py::array::forcecast> truth;
+           const Counts& count, py::object truth_inliers) {
+          const auto [P, nmax] = check_sequence(a, b, c, d, count);
+          const Mask truth = optional_mask(truth_inliers, P, nmax);
           const bool have_truth = !truth_inliers.is_none();
-          if (have_truth) {
-            truth = truth_inliers.cast<py::array_t<bool, py::array::c_style | py::array::forcecast>>();
-            if (truth.ndim() != 2 || truth.shape(0) != P || truth.shape(1) != nmax)
-              throw py::value_error("truth_inliers must be (P, Nmax) bool");
-          }
-          for (py::ssize_t k = 0; k < P; ++k)
-            if (count.data()[k] < 0 || count.data()[k] > nmax || count.data()[k] > static_cast<long long>(cap::kMaxLandmarks))
-              throw py::value_error("count[" + std::to_string(k) + "] outside [0, min(Nmax, " +
-                                    std::to_string(cap::kMaxLandmarks) + ")]");
           auto est = std::make_unique<Est>();
           throw_if_failed(est->configure(cam, cfg), "estimate_sequence");
           py::array_t<std::uint8_t> st(P);
           py::array_t<double> sig({P, py::ssize_t(3)}), rc({P, py::ssize_t(3)}), cost(P), cov({P, py::ssize_t(6), py::ssize_t(6)});
           py::array_t<std::uint32_t> ninl(P), iters(P);
           py::array_t<bool> inl({P, nmax}), pure(P);
-          auto fr = std::make_unique<Frames>();
+          auto fr = std::make_unique<PairRows>();
           auto r = std::make_unique<Res>();
           bool tbuf[cap::kMaxLandmarks];
           {
@@ -236,10 +209,7 @@ void bind_estimation(py::module_& m) {
             for (py::ssize_t k = 0; k < P; ++k) {
               const std::size_t n = static_cast<std::size_t>(count.data()[k]);
               const std::size_t off = static_cast<std::size_t>(k * nmax * 2);
-              load_rows(a.data() + off, n, fr->l0);
-              load_rows(b.data() + off, n, fr->r0);
-              load_rows(c.data() + off, n, fr->l1);
-              load_rows(d.data() + off, n, fr->r1);
+              fr->load(a, b, c, d, off, n);
               if (have_truth)
                 for (std::size_t i = 0; i < n; ++i) tbuf[i] = truth.data()[k * nmax + static_cast<py::ssize_t>(i)];
               est->estimate(fr->l0, fr->r0, fr->l1, fr->r1, n, *r, nullptr, nullptr, have_truth ? tbuf : nullptr);

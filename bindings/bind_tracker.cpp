@@ -15,13 +15,6 @@ using Trk = MotionTracker<double>;
 using V2 = Vec2<double>;
 using V3 = Vec3<double>;
 
-struct SeqBuffers {
-  V2 l0[cap::kMaxLandmarks], r0[cap::kMaxLandmarks], l1[cap::kMaxLandmarks], r1[cap::kMaxLandmarks];
-};
-
-void load(const double* a, std::size_t n, V2* out) {
-  for (std::size_t i = 0; i < n; ++i) out[i] = V2(a[2 * i], a[2 * i + 1]);
-}
 }  // namespace
 
 void bind_tracker(py::module_& m) {
@@ -90,25 +83,12 @@ void bind_tracker(py::module_& m) {
 
   m.def("track_sequence",
         [](const StereoCamera<double>& cam, const EstimatorConfig<double>& ecfg, const TCfg& tcfg, const Arr& a,
-           const Arr& b, const Arr& c, const Arr& d, py::array_t<long long, py::array::c_style | py::array::forcecast> count,
+           const Arr& b, const Arr& c, const Arr& d, const Counts& count,
            const Arr& t, bool tracker_prior, py::object truth_inliers) {
-          const Arr* arrs[4] = {&a, &b, &c, &d};
-          for (const Arr* x : arrs)
-            if (x->ndim() != 3 || x->shape(2) != 2 || x->shape(0) != a.shape(0) || x->shape(1) != a.shape(1))
-              throw py::value_error("uvL_t, uvR_t, uvL_t1, uvR_t1 must all be (P, Nmax, 2) arrays");
-          const py::ssize_t P = a.shape(0), nmax = a.shape(1);
-          if (count.ndim() != 1 || count.shape(0) != P) throw py::value_error("count must be (P,)");
+          const auto [P, nmax] = check_sequence(a, b, c, d, count);
           if (t.ndim() != 1 || t.shape(0) != P) throw py::value_error("t must be (P,): the time of each pair's later frame");
-          for (py::ssize_t k = 0; k < P; ++k)
-            if (count.data()[k] < 0 || count.data()[k] > nmax || count.data()[k] > static_cast<long long>(cap::kMaxLandmarks))
-              throw py::value_error("count[" + std::to_string(k) + "] out of range");
-          py::array_t<bool, py::array::c_style | py::array::forcecast> truth;
+          const Mask truth = optional_mask(truth_inliers, P, nmax);
           const bool have_truth = !truth_inliers.is_none();
-          if (have_truth) {
-            truth = truth_inliers.cast<py::array_t<bool, py::array::c_style | py::array::forcecast>>();
-            if (truth.ndim() != 2 || truth.shape(0) != P || truth.shape(1) != nmax)
-              throw py::value_error("truth_inliers must be (P, Nmax) bool");
-          }
           auto est = std::make_unique<MotionEstimator<double>>();
           throw_if_failed(est->configure(cam, ecfg), "track_sequence: estimator");
           py::array_t<bool> inl({P, nmax}), pure(P);
@@ -119,17 +99,14 @@ void bind_tracker(py::module_& m) {
           py::array_t<double> sig({P, py::ssize_t(3)}), rc({P, py::ssize_t(3)}), rot_sd(P), om({P, py::ssize_t(3)}),
               om_sd(P), cen({P, py::ssize_t(3)}), vel({P, py::ssize_t(3)}), cen_sd(P), acc({P, py::ssize_t(3)}), conf(P);
           py::array_t<std::uint32_t> ninl(P), iters(P);
-          auto buf = std::make_unique<SeqBuffers>();
+          auto buf = std::make_unique<PairRows>();
           auto r = std::make_unique<EstimateResult<double>>();
           {
             py::gil_scoped_release release;
             for (py::ssize_t k = 0; k < P; ++k) {
               const std::size_t n = static_cast<std::size_t>(count.data()[k]);
               const std::size_t off = static_cast<std::size_t>(k * nmax * 2);
-              load(a.data() + off, n, buf->l0);
-              load(b.data() + off, n, buf->r0);
-              load(c.data() + off, n, buf->l1);
-              load(d.data() + off, n, buf->r1);
+              buf->load(a, b, c, d, off, n);
               V3 ps, pr;
               const bool have = tracker_prior && trk->predict_increment(ps, pr);
               if (have_truth)
