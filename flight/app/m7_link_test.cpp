@@ -2,6 +2,8 @@
 // nothing platform-bound (exceptions, RTTI, heap, OS calls) creeps into the core unnoticed.
 #include <cstdint>
 
+#include "stereonav/estimation/motion_estimator.hpp"
+#include "stereonav/estimation/motion_tracker.hpp"
 #include "stereonav/geometry/measurement_model.hpp"
 #include "stereonav/geometry/triangulation.hpp"
 #include "stereonav/math/krylov.hpp"
@@ -13,6 +15,11 @@ namespace {
 volatile float g_in[8] = {1050.0f, 980.0f, 1020.0f, 0.1f, -0.2f, 0.05f, 1.0f, 0.3f};
 volatile float g_out[8];
 volatile std::int32_t g_fixed[3];
+// The estimator and tracker as a flight image would hold them: static storage, float scalar.
+stereonav::MotionEstimator<float> g_estimator;
+stereonav::MotionTracker<float> g_tracker;
+stereonav::EstimateResult<float> g_result;
+stereonav::Vec2<float> g_rows[4][8];
 }  // namespace
 
 int main() {
@@ -48,5 +55,19 @@ int main() {
   g_out[4] = L;
   g_out[5] = static_cast<float>(s == Status::kOk);
   g_fixed[0] = pq.x;
+  // One estimator call on a tiny synthetic pair (8 landmarks translated by 1 cm): links the whole
+  // estimation stage (RANSAC, DE, bundle adjustment, tracker) into the bare-metal image.
+  if (ok(g_estimator.configure(cam, EstimatorConfig<float>())) && ok(g_tracker.configure(TrackerConfig<float>()))) {
+    for (int i = 0; i < 8; ++i) {
+      const float u = 1000.0f + 7.0f * static_cast<float>(i * i % 5), v = 990.0f + 9.0f * static_cast<float>(i % 3);
+      g_rows[0][i] = Vec2<float>(u, v);
+      g_rows[1][i] = Vec2<float>(u - 25.9f - 0.1f * static_cast<float>(i), v);
+      g_rows[2][i] = Vec2<float>(u + 0.8f, v);
+      g_rows[3][i] = Vec2<float>(u + 0.8f - 25.9f - 0.1f * static_cast<float>(i), v);
+    }
+    g_estimator.estimate(g_rows[0], g_rows[1], g_rows[2], g_rows[3], 8, g_result);
+    g_tracker.update(g_result, 0.1f);
+    g_out[6] = g_result.sigma(0) + g_tracker.state().omega_TC_C(0);
+  }
   return 0;
 }
