@@ -1,0 +1,69 @@
+"""Smoke test of the peer benchmarks in tools/bench/: each runs in its tiny mode, prints JSON lines
+with the documented keys, and the numbers are finite. The benchmarks' figures are in
+tools/bench/README.md; this only checks that the scripts run and report."""
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[2] / "tools" / "bench"
+
+
+def _run(script: str) -> list[dict]:
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    out = subprocess.run([sys.executable, str(BENCH / script), "--tiny"], capture_output=True, text=True,
+                         timeout=60, env=env, check=True).stdout
+    rows = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+    assert rows, out
+    assert "|---" in out  # the markdown table follows the JSON lines
+    return rows
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
+
+
+@pytest.mark.timeout(60)
+def test_de_vs_scipy_tiny():
+    rows = _run("bench_de_vs_scipy.py")
+    assert {r["strategy"] for r in rows} == {"rand1bin", "best1bin"}
+    for r in rows:
+        assert r["bench"] == "de_vs_scipy"
+        for k in ("n_points", "NP", "generations", "F", "CR", "cost_at_truth", "machine"):
+            assert k in r
+        for opt in ("flight", "scipy", "scipy_vec", "scipy_ccost"):
+            for k in ("time_s", "cost_median", "cost_min", "evaluations"):
+                assert _finite(r[opt][k]), (opt, k, r[opt])
+            assert r[opt]["time_s"] > 0 and r[opt]["cost_median"] >= 0
+            # same NP and generations: NP (G + 1) evaluations for both optimisers
+            assert r[opt]["evaluations"] == r["NP"] * (r["generations"] + 1)
+        for m in ("scipy", "scipy_vec", "scipy_ccost"):
+            assert _finite(r[f"speed_ratio_{m}"]) and r[f"speed_ratio_{m}"] > 0
+            assert _finite(r[f"cost_ratio_{m}"])
+
+
+@pytest.mark.timeout(60)
+def test_robust_vs_peer_tiny():
+    rows = _run("bench_robust_vs_peer.py")
+    scored = [r for r in rows if r["bench"] == "robust_vs_peer"]
+    names = {r["estimator"] for r in scored}
+    assert {"stereonav_fast", "stereonav_paper", "ref_kabsch_true_inliers"} <= names
+    assert any(n.startswith("cv2_") for n in names)  # OpenCV is a project requirement
+    tuned = {r["estimator"]: r for r in rows if r["bench"] == "robust_vs_peer_tuning"}
+    for r in scored:
+        for k in ("range_m", "w", "pairs", "failures", "failure_rate", "rot_rms_deg", "rot_median_deg",
+                  "rc_rms_m", "rc_median_m", "time_median_ms", "machine"):
+            assert k in r, k
+        assert 0.0 <= r["failure_rate"] <= 1.0
+        assert _finite(r["time_median_ms"]) and r["time_median_ms"] > 0
+        if r["failures"] < r["pairs"]:
+            for k in ("rot_rms_deg", "rot_median_deg", "rc_rms_m", "rc_median_m"):
+                assert _finite(r[k]) and r[k] >= 0, (r["estimator"], k, r[k])
+        if r["estimator"] in tuned:
+            assert r["k"] == tuned[r["estimator"]]["k"] and _finite(r["threshold_m"])
+    stereonav = [r for r in scored if r["estimator"].startswith("stereonav")]
+    assert all(r["failures"] < r["pairs"] for r in stereonav)
