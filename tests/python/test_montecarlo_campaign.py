@@ -241,6 +241,50 @@ def test_summary_numbers_follow_from_the_stored_arrays(tmp_path, preset):
     assert s["inlier_ratio"]["nominal"] == 0.75 and 0.6 < s["inlier_ratio"]["seen"]["median"] < 0.8
 
 
+def tracker_subsampled_trial(preset, seed, *, method="fast", mode="measurements", frames=None):
+    """synthetic_trial plus a tracker status per pair (some 10 = rejected) and the Cramér–Rao bound
+    only on every 10th pair, as the debris trial stores them."""
+    from mc_synthetic import synthetic_trial
+
+    res = synthetic_trial(preset, seed, method=method, mode=mode, frames=frames)
+    a = res["arrays"]
+    P = a["status"].size
+    rng = np.random.default_rng(seed + 1)
+    a["tracker_status"] = np.where(a["status"] != 0, a["status"], np.where(rng.random(P) < 0.05, 10, 0)).astype(np.uint8)
+    a["k0"] = np.arange(P, dtype=np.int32)
+    for k in ("crb_rot_deg", "crb_rc_m"):
+        a[k] = np.where(a["k0"] % 10 == 0, a[k], np.nan)
+    return res
+
+
+def test_summary_tracker_rejections_and_subsampled_bound(tmp_path, preset):
+    fn = "test_montecarlo_campaign:tracker_subsampled_trial"
+    res = run_campaign(_cfg(preset, trials=3, fn=fn), tmp_path / "t", progress=False, report=True)
+    s = res.summary
+    with CampaignStore(tmp_path / "t") as st:
+        a, _, _ = load_campaign_arrays(st, 3)
+    scored = a["has_data"].astype(bool)
+    ok = scored & (a["status"] == 0)
+    rej = a["tracker_status"] == 10
+    assert s["overall"]["tracker"] == {"updates": int(ok.sum()), "rejected": int((ok & rej).sum()),
+                                       "rejected_fraction": pytest.approx((ok & rej).sum() / ok.sum(), rel=1e-9)}
+    assert 0.01 < s["overall"]["tracker"]["rejected_fraction"] < 0.1
+    sub = np.isfinite(a["crb_rot_deg"])
+    assert s["pairs"]["crb_evaluated"] == int((scored & sub).sum()) < s["pairs"]["scored"] / 5
+    for b in s["range_bins"]:
+        sel = ok & (a["range_m"] >= b["range_m"][0]) & (a["range_m"] < (b["range_m"][1] or np.inf))
+        assert b["tracker"]["updates"] == int(sel.sum()) and b["tracker"]["rejected"] == int((sel & rej).sum())
+        assert b["omega_deg_s"]["n"] == b["centroid_m"]["n"] == int(sel.sum())  # all pairs, not the subsample
+        cr = b["cramer_rao"]["rotation"]
+        assert cr["n"] == int((sel & sub).sum())
+        if cr["n"]:  # bound RMS and ratios from the subsample (like for like)
+            e, bound = a["rot_err_deg"][sel & sub], a["crb_rot_deg"][sel & sub]
+            assert cr["bound_rms"] == pytest.approx(np.sqrt(np.mean(bound ** 2)), rel=1e-9)
+            assert cr["rms_ratio"] == pytest.approx(np.sqrt(np.mean(e ** 2) / np.mean(bound ** 2)), rel=1e-9)
+    html_text = (tmp_path / "t" / "report.html").read_text()
+    assert "tracker rejected" in html_text and "every 10th pair" in html_text
+
+
 def test_report_opens_in_headless_chromium(tmp_path, preset):
     chromium = next((c for c in ("chromium", "chromium-browser", "google-chrome") if _which(c)), None)
     if chromium is None:

@@ -28,7 +28,13 @@ def trial(preset):
     return debris_trial(preset, 2024, method="fast", mode="measurements", frames=41)
 
 
-def test_debris_trial_arrays_and_accuracy(trial):
+@pytest.fixture(scope="module")
+def trial_all_crb(preset):
+    """The same trial with the Cramér–Rao bound of every pair (crb_stride=1)."""
+    return debris_trial(preset, 2024, method="fast", mode="measurements", frames=41, crb_stride=1)
+
+
+def test_debris_trial_arrays_and_accuracy(trial, trial_all_crb):
     a = trial["arrays"]
     for k in REQUIRED:
         assert k in a and a[k].shape == (40,), k
@@ -36,6 +42,7 @@ def test_debris_trial_arrays_and_accuracy(trial):
     assert ok.mean() > 0.9
     assert np.all(a["range_m"] > 75)  # the first 4 s of the approach from 80 m
     np.testing.assert_allclose(np.diff(a["t_s"]), 0.1, rtol=1e-9)
+    a = trial_all_crb["arrays"]
     rot, bound = a["rot_err_deg"][ok], a["crb_rot_deg"][ok]
     assert np.all(np.isfinite(rot)) and np.all(bound > 0)
     # a single pair at 80 m: the error is of the order of the per-pair bound (DESIGN.md section 6)
@@ -44,6 +51,48 @@ def test_debris_trial_arrays_and_accuracy(trial):
     assert np.nanmedian(a["inlier_ratio_seen"]) == pytest.approx(0.75, abs=0.06)
     assert np.nanmean(a["inlier_precision"]) > 0.9
     assert np.all(np.isnan(a["rot_err_deg"][a["status"] != 0]))
+
+
+def test_crb_is_evaluated_on_every_10th_pair(trial, trial_all_crb):
+    from stereonav.montecarlo.trials import CRB_PAIR_STRIDE
+
+    a, full = trial["arrays"], trial_all_crb["arrays"]
+    assert CRB_PAIR_STRIDE == 10
+    sub = a["k0"] % CRB_PAIR_STRIDE == 0
+    assert sub.sum() == 4  # pairs 0, 10, 20, 30 of 40
+    for k in ("crb_rot_deg", "crb_rc_m"):
+        assert np.all(np.isnan(a[k][~sub])), k
+        assert np.all(np.isfinite(full[k])) and np.all(full[k] > 0), k
+        np.testing.assert_array_equal(a[k][sub], full[k][sub], err_msg=k)  # the subsample is the same bound
+    for k, v in a.items():  # nothing else depends on the stride
+        if not k.startswith("crb_"):
+            np.testing.assert_array_equal(full[k], v, err_msg=k)
+    assert trial["scalars"]["time_crb_s"] < trial_all_crb["scalars"]["time_crb_s"]
+
+
+def test_tracker_runs_in_every_trial(trial):
+    from stereonav.montecarlo.trials import TRACKER_REJECTED
+
+    a = trial["arrays"]
+    assert a["tracker_status"].shape == (40,) and a["tracker_status"].dtype == np.uint8
+    ok = a["status"] == 0
+    # OK increments are accepted or rejected by the tracker (its gate, or below its SNR floor: at 80 m
+    # most single-pair increments are); failed ones pass their own status on
+    assert set(np.unique(a["tracker_status"][ok]).tolist()) <= {0, TRACKER_REJECTED}
+    # real tracker errors: finite (at 80 m the rate is still far from converged after 4 s)
+    assert np.all(np.isfinite(a["omega_err_deg_s"])) and np.all(np.isfinite(a["centroid_err_m"]))
+    assert np.all(a["omega_err_deg_s"] < 2 * np.linalg.norm([0.0, 4.0, 4.0]))
+    assert np.median(a["centroid_err_m"]) < 0.3  # the visible-surface centroid, about a radius off the CoM
+
+
+def test_tracker_converges_at_close_range():
+    p = load_preset("debris-approach", {"relative.r0_m": [15.0, 3.0, 1.0]})
+    a = debris_trial(p, 2024, method="fast", mode="measurements", frames=41)["arrays"]
+    assert np.all(a["tracker_status"] == 0)
+    # measured: 0.12 deg/s after the first pair, 0.02-0.045 deg/s after 1 s; centroid 0.09-0.11 m
+    assert np.median(a["omega_err_deg_s"][10:]) < 0.1
+    assert a["omega_err_deg_s"][10:].max() < 0.2
+    assert np.median(a["centroid_err_m"]) < 0.2
 
 
 def test_debris_trial_is_a_function_of_its_seed(preset, trial):
@@ -73,7 +122,7 @@ def test_rotation_error_is_the_principal_angle(preset):
 
 def test_image_mode_trial_runs_the_front_end(preset):
     p = load_preset("debris-approach", {"relative.r0_m": [25.0, 5.0, 2.0]})
-    a = debris_trial(p, 7, method="fast", mode="images", frames=4)["arrays"]
+    a = debris_trial(p, 7, method="fast", mode="images", frames=4, crb_stride=1)["arrays"]
     assert a["status"].shape == (3,)
     assert np.all(a["count"] > 50) and np.all(a["n_true_inliers"] > 30)
     ok = a["status"] == 0
@@ -94,6 +143,21 @@ def test_cli_run_real_trials(tmp_path):
     far = next(b for b in s["range_bins"] if b["range_m"] == [60.0, 100.0])
     assert far["scored"] == s["pairs"]["scored"] > 30
     assert far["cramer_rao"]["rotation"]["rms_ratio"] is not None
+    # the flight tracker's errors are real now, and its rejections are counted (per bin and overall)
+    for key in ("omega_deg_s", "centroid_m"):
+        assert far[key]["n"] == far["scored"] - far["failures"] and far[key]["rms"] > 0, key
+    assert far["tracker"]["updates"] == far["scored"] - far["failures"]
+    from stereonav.montecarlo.store import CampaignStore
+    from stereonav.montecarlo.summary import load_campaign_arrays
+
+    with CampaignStore(out) as st:
+        a, _, _ = load_campaign_arrays(st, 2)
+    ok = a["has_data"].astype(bool) & (a["status"] == 0)
+    assert a["tracker_status"].shape == (40,)
+    assert far["tracker"]["rejected"] == int(np.sum(ok & (a["tracker_status"] == 10)))
+    assert far["tracker"]["rejected_fraction"] == pytest.approx(far["tracker"]["rejected"] / ok.sum(), rel=1e-9)
+    assert s["overall"]["tracker"]["updates"] == far["tracker"]["updates"]
+    assert s["pairs"]["crb_evaluated"] == 4  # the bound of pairs k0 = 0 and 10 of each trial
     assert (out / "report.html").exists() and (out / "stereo_frame.png").exists()
 
 

@@ -532,3 +532,84 @@ def test_debris_target_in_view_report(debris):
     assert np.all(rep["in_view"][tr.t < rep["t_exit_s"]])
     assert rep["off_boresight_end_deg"] > 90.0  # measured 99.5 deg
     assert 18.0 < rep["min_range_m"] < 21.0  # measured 19.2 m at 192.3 s
+
+
+# --------------------------------------------------------------------------------------
+# Truth accuracy budget (docs/montecarlo.md): the Euler-parameter propagation at the truth
+# tolerances (attitude.TRUTH_RTOL / TRUTH_ATOL) against an independent reference, the MRP
+# formulation with shadow-set switches (np.cross right-hand side, scipy's spline) at rtol = 1e-12.
+# --------------------------------------------------------------------------------------
+
+
+def _reference_attitude_mrp(sigma0, omega0, inertia, t, r_N, mu=orbits.MU_EARTH):
+    """sigma' = 1/4 B(sigma) omega (S&J eq 3.163) + Euler + gravity gradient, DOP853 rtol = atol = 1e-12,
+    shadow switch at |sigma| = 1 by a terminal event (the propagation used before the speed-up)."""
+    from scipy.integrate import solve_ivp
+    from scipy.interpolate import CubicSpline
+
+    I = attitude.inertia_matrix(inertia)
+    I_inv = np.linalg.inv(I)
+    spline = CubicSpline(t, r_N, axis=0)
+
+    def rhs(tt, y):
+        s, w = y[:3], y[3:]
+        sdot = 0.25 * ((1.0 - s @ s) * w + 2.0 * np.cross(s, w) + 2.0 * (s @ w) * s)
+        r_B = mrp.mrp_to_dcm(s) @ spline(tt)
+        R = np.linalg.norm(r_B)
+        return np.concatenate([sdot, I_inv @ (-np.cross(w, I @ w) + 3.0 * mu / R**5 * np.cross(r_B, I @ r_B))])
+
+    def leaves_short_set(_tt, y):
+        return y[:3] @ y[:3] - 1.0
+
+    leaves_short_set.terminal, leaves_short_set.direction = True, 1.0
+    out = np.empty((t.size, 6))
+    y = np.concatenate([mrp.mrp_short(np.asarray(sigma0, float)), omega0])
+    out[0], k, t0, switches = y, 1, t[0], 0
+    while k < t.size:
+        sol = solve_ivp(rhs, (t0, t[-1]), y, method="DOP853", t_eval=t[k:], rtol=1e-12, atol=1e-12, events=leaves_short_set)
+        out[k : k + sol.t.size] = sol.y.T
+        k += sol.t.size
+        if sol.status != 1:
+            break
+        t0, y = sol.t_events[0][0], sol.y_events[0][0].copy()
+        y[:3] = -y[:3] / (y[:3] @ y[:3])
+        switches += 1
+    return mrp.mrp_short(out[:, :3]), out[:, 3:], switches
+
+
+@pytest.mark.parametrize("overrides,seed", [({}, 1), ({}, 2),
+                                            ({"montecarlo.omega_sigma_deg_s": 3.0, "target.inertia_kgm2": [0.15, 0.4, 0.3]}, 2)])
+def test_truth_attitude_accuracy_budget_against_rtol_1e12(overrides, seed):
+    p = scenario.load_preset("debris-approach", overrides)
+    tr = scenario.simulate_truth(p, seed)
+    sigma_TN = mrp.dcm_to_mrp(mrp.mrp_to_dcm(tr.sigma_TC) @ tr.dcm_CN)
+    s_ref, w_ref, switches = _reference_attitude_mrp(sigma_TN[0], tr.omega_TC_T[0], p["target"]["inertia_kgm2"], tr.t, tr.r_TN_N)
+    assert tr.t[-1] == pytest.approx(200.0) and switches >= 1  # the whole run, through shadow switches
+    # budget: attitude error << 1e-4 rad over 200 s (the estimator's best per-pair error is ~2.4e-4 rad);
+    # we hold it to 1e-8 rad (measured <= 1.0e-9 rad) and the rate to 1e-9 rad/s (measured <= 6e-11)
+    att_err = mrp.principal_angle(mrp.mrp_compose(sigma_TN, -s_ref))
+    assert att_err.max() < 1e-8
+    assert np.abs(tr.omega_TC_T - w_ref).max() < 1e-9
+    # the frame-to-frame increments the estimator is scored against: measured <= 3.2e-10 rad
+    C, Cr = mrp.mrp_to_dcm(sigma_TN), mrp.mrp_to_dcm(s_ref)
+    inc_err = mrp.principal_angle(mrp.dcm_to_mrp((C[1:] @ np.swapaxes(C[:-1], 1, 2)) @ np.swapaxes(Cr[1:] @ np.swapaxes(Cr[:-1], 1, 2), 1, 2)))
+    assert inc_err.max() < 1e-9
+    # and the Euler-parameter formulation at propagate's default 1e-12 is the MRP solution (measured <= 1e-10 rad)
+    s12, w12 = attitude.propagate(sigma_TN[0], tr.omega_TC_T[0], p["target"]["inertia_kgm2"], tr.t, r_N=tr.r_TN_N)
+    assert mrp.principal_angle(mrp.mrp_compose(s12, -s_ref)).max() < 1e-9
+    assert np.abs(w12 - w_ref).max() < 1e-11
+
+
+def test_fast_spline_position_matches_scipy_spline():
+    from scipy.interpolate import CubicSpline
+
+    t_uniform = np.arange(0.0, 200.0 + 1e-9, 0.1)  # the truth's frame grid
+    r_orbit = np.stack([7e6 * np.cos(t_uniform / 900), 7e6 * np.sin(t_uniform / 900), 1e5 * np.sin(t_uniform / 300)], axis=1)
+    t_ragged = np.sort(np.r_[0.0, 200.0, np.random.default_rng(1).uniform(0, 200, 300)])
+    r_ragged = np.stack([np.cos(t_ragged), np.sin(t_ragged), t_ragged], axis=1)
+    for tt, rr in ((t_uniform, r_orbit), (t_ragged, r_ragged)):
+        spline = CubicSpline(tt, rr, axis=0)
+        fast = attitude._fast_position(spline)
+        q = np.r_[tt, np.random.default_rng(2).uniform(tt[0], tt[-1], 2000)]
+        got = np.array([fast(x) for x in q])
+        np.testing.assert_allclose(got, spline(q), rtol=1e-14, atol=1e-14 * np.abs(rr).max())

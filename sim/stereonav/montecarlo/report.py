@@ -18,7 +18,6 @@ sets ``data-images-loaded="n/m"`` on ``<html>`` after load (a self-check used by
 from __future__ import annotations
 
 import html
-import math
 import os
 from pathlib import Path
 
@@ -108,13 +107,14 @@ def _cells(a, tag, key, by, edges):
     if not key.startswith("crb_"):
         good &= a["status"] == 0
     cell = np.searchsorted(edges, a[by], side="right") - 1
-    for r, t in enumerate(trials):
-        s = good & (tag == t)
-        c, x = cell[s], v[s]
-        for j in np.unique(c):
-            if 0 <= j < out.shape[1]:
-                out[r, j] = math.sqrt(float(np.mean(x[c == j] ** 2)))
-    return out
+    row = np.searchsorted(trials, tag)
+    sel = good & (cell >= 0) & (cell < out.shape[1])
+    flat = row[sel] * out.shape[1] + cell[sel]
+    n = np.bincount(flat, minlength=out.size)
+    ss = np.bincount(flat, weights=v[sel] ** 2, minlength=out.size)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms = np.sqrt(ss / n)
+    return np.where(n > 0, rms, np.nan).reshape(out.shape)
 
 
 def _plot_vs_range(plt, a, tag, path):
@@ -231,6 +231,10 @@ def _fmt(x, unit: str = "", digits: int = 4) -> str:
     return f"{x}{unit}"
 
 
+def _pct(x) -> str:
+    return "–" if x is None else f"{100.0 * x:.3g} %"
+
+
 def _table(head, rows) -> str:
     h = "".join(f"<th>{html.escape(str(c))}</th>" for c in head)
     body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows)
@@ -292,10 +296,12 @@ def write_report(out_dir, store, cfg, summary) -> Path:
                      _fmt(b["translation_rc_m"]["rms"]), _fmt(b["translation_rc_m"]["max"]),
                      _fmt(cr["translation_rc"]["bound_rms"]), _fmt(cr["translation_rc"]["rms_ratio"], "", 3),
                      _fmt(cr["translation_rc"]["median_ratio"], "", 3),
-                     _fmt(b["omega_deg_s"]["rms"]), _fmt(b["centroid_m"]["rms"]), _fmt(b["centroid_m"]["max"])])
+                     _fmt(b["omega_deg_s"]["rms"]), _fmt(b["omega_deg_s"]["median"]), _fmt(b["centroid_m"]["rms"]),
+                     _fmt(b["centroid_m"]["max"]), _pct(b.get("tracker", {}).get("rejected_fraction"))])
     bins_t = _table(["range [m]", "pairs", "failures", "rot RMS [°]", "rot max [°]", "rot CRB [°]", "rot ratio RMS",
                      "rot ratio median", "rot ratio p90", "r_c RMS [m]", "r_c max [m]", "r_c CRB [m]",
-                     "r_c ratio RMS", "r_c ratio median", "ω RMS [°/s]", "centroid RMS [m]", "centroid max [m]"], rows)
+                     "r_c ratio RMS", "r_c ratio median", "ω RMS [°/s]", "ω median [°/s]", "centroid RMS [m]",
+                     "centroid max [m]", "tracker rejected"], rows)
     p = s["paper_000"]
     tr = p["this_run"]
     paper_t = _table(["quantity (range ≥ 75 m, i.e. the initial 80 m)", "paper 000", "this run: max", "this run: RMS",
@@ -334,7 +340,10 @@ per-pair Cramér–Rao bound (DESIGN.md §6) for the same geometry and pixel noi
 {paper_t}
 <h2>Results by range bin</h2>
 <p class="note">Errors over pairs with an OK status; ratios = error / per-pair Cramér–Rao bound (RMS: RMS error over RMS
-bound; median and p90: of the per-pair ratios — at far range a single pair is near-degenerate, DESIGN.md §6).</p>
+bound; median and p90: of the per-pair ratios — at far range a single pair is near-degenerate, DESIGN.md §6). The bound
+and the ratios come from the pairs where the bound was evaluated ({s['pairs'].get('crb_evaluated', '–')} of
+{s['pairs']['scored']} scored pairs: the debris trial evaluates every 10th pair). ω and centroid: the flight motion
+tracker after each pair; "tracker rejected": share of OK increments it rejected (innovation gate or SNR floor).</p>
 {bins_t}
 <h2>Plots</h2>
 {figs}

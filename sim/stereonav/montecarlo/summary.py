@@ -12,10 +12,13 @@ name                 need    meaning
 ``rc_err_m``         yes     |r_c,est − r_c,true| [m] (NaN if not OK)
 ``has_data``         no      pair is scorable: ≥ 3 true correspondences (default: all True);
                              pairs without data (target out of view) are counted, not scored
-``crb_rot_deg``      no      per-pair Cramér–Rao bound, RMS rotation [deg]
-``crb_rc_m``         no      per-pair Cramér–Rao bound, RMS r_c [m]
+``crb_rot_deg``      no      per-pair Cramér–Rao bound, RMS rotation [deg] (NaN: not evaluated —
+                             the debris trial evaluates every 10th pair, ``trials.CRB_PAIR_STRIDE``)
+``crb_rc_m``         no      per-pair Cramér–Rao bound, RMS r_c [m] (NaN: not evaluated)
 ``omega_err_deg_s``  no      tracker angular-velocity error |ω_est − ω_true| [deg/s] (NaN: none)
 ``centroid_err_m``   no      tracker centroid position error |r_est − r_TC_C| [m] (NaN: none)
+``tracker_status``   no      status of the tracker's update (0 ok, 10 rejected: its innovation
+                             gate or its SNR floor; else the increment's failure status)
 ``inlier_ratio_true`` no     share of true correspondences among the pair's rows
 ``inlier_ratio_seen`` no     the estimator's num_inliers / rows (NaN if not OK)
 ==================== ======= =====================================================================
@@ -43,6 +46,7 @@ RANGE_BINS_M = (0.0, 10.0, 20.0, 40.0, 60.0, 100.0, math.inf)
 PAPER_000 = {"max_translation_m": 1.2, "max_rotation_deg": 0.2, "range_m": 80.0}
 PAPER_WINDOW_M = (75.0, math.inf)  # pairs "at the initial 80 m" (the debris run starts at 82.6 m)
 
+TRACKER_REJECTED = 10  # stereonav.flight.Status.kRejected
 METRICS = (("rotation_deg", "rot_err_deg"), ("translation_rc_m", "rc_err_m"),
            ("omega_deg_s", "omega_err_deg_s"), ("centroid_m", "centroid_err_m"))
 _SIG = 10  # significant digits kept in summary.json
@@ -114,8 +118,17 @@ def _ratio_stats(err: np.ndarray, bound: np.ndarray) -> dict:
             "median_ratio": _r(np.median(per)), "p90_ratio": _r(np.percentile(per, 90))}
 
 
+def _tracker_stats(a: Mapping[str, np.ndarray], ok: np.ndarray) -> dict:
+    """How often the flight tracker rejected an OK increment (status 10: gate or SNR floor)."""
+    if "tracker_status" not in a:
+        return {"updates": 0, "rejected": 0, "rejected_fraction": None}
+    n = int(ok.sum())
+    rej = int((a["tracker_status"][ok] == TRACKER_REJECTED).sum())
+    return {"updates": n, "rejected": rej, "rejected_fraction": _r(rej / n) if n else None}
+
+
 def _block(a: Mapping[str, np.ndarray], sel: np.ndarray) -> dict:
-    """Failures, error statistics and Cramér–Rao ratios of the selected pairs."""
+    """Failures, error statistics, tracker rejections and Cramér–Rao ratios of the selected pairs."""
     scored = sel & a["has_data"]
     ok = scored & (a["status"] == 0)
     n_sc = int(scored.sum())
@@ -123,6 +136,7 @@ def _block(a: Mapping[str, np.ndarray], sel: np.ndarray) -> dict:
                            "failure_rate": _r((n_sc - ok.sum()) / n_sc) if n_sc else None}
     for name, key in METRICS:
         out[name] = error_stats(a[key][ok]) if key in a else error_stats(np.zeros(0))
+    out["tracker"] = _tracker_stats(a, ok)
     crb = {}
     for name, ekey, bkey in (("rotation", "rot_err_deg", "crb_rot_deg"), ("translation_rc", "rc_err_m", "crb_rc_m")):
         crb[name] = _ratio_stats(a[ekey][ok], a[bkey][ok]) if bkey in a else _ratio_stats(np.zeros(0), np.zeros(0))
@@ -140,6 +154,8 @@ def build_summary(store, cfg, chash: str) -> dict:
                 raise KeyError(f"trial arrays lack the required {key!r} (see stereonav.montecarlo.summary)")
         a["status"] = a["status"].astype(np.int64)
         a["has_data"] = a["has_data"].astype(bool) if "has_data" in a else np.ones(n_pairs, dtype=bool)
+        if "tracker_status" in a:
+            a["tracker_status"] = a["tracker_status"].astype(np.int64)
     else:
         a = {"t_s": np.zeros(0), "range_m": np.zeros(0), "status": np.zeros(0, np.int64), "rot_err_deg": np.zeros(0),
              "rc_err_m": np.zeros(0), "has_data": np.zeros(0, bool)}
@@ -148,6 +164,8 @@ def build_summary(store, cfg, chash: str) -> dict:
     sc = a["status"][a["has_data"]]
     for s in np.unique(sc):
         status_counts[str(int(s))] = int((sc == s).sum())
+    # scored pairs whose bound was evaluated (finite or +inf = unobservable; NaN = not evaluated)
+    crb_evaluated = int((a["has_data"] & ~np.isnan(a["crb_rot_deg"])).sum()) if "crb_rot_deg" in a else 0
     every = np.ones(n_pairs, dtype=bool)
     overall = _block(a, every)
     bins = []
@@ -173,9 +191,9 @@ def build_summary(store, cfg, chash: str) -> dict:
                    "error_messages": {str(r["idx"]): _last_line(r["traceback"]) for r in errors}},
         "pairs": {"total": n_pairs, "scored": overall["scored"], "without_data": int(n_pairs - overall["scored"]),
                   "failures": overall["failures"], "failure_rate": overall["failure_rate"],
-                  "status_counts": status_counts},
+                  "status_counts": status_counts, "crb_evaluated": crb_evaluated},
         "overall": {k: overall[k] for k in ("rotation_deg", "translation_rc_m", "omega_deg_s", "centroid_m",
-                                            "cramer_rao")},
+                                            "tracker", "cramer_rao")},
         "range_bins": bins,
         "inlier_ratio": inl,
         "paper_000": {"paper_max_translation_m": PAPER_000["max_translation_m"],

@@ -12,17 +12,22 @@ preset (``debris-approach`` and any preset with a cylinder/cuboid target):
    ``mode="images"``: every frame is rendered (``stereonav.sim.render.render_stereo``) and the
    image front-end (:mod:`stereonav.montecarlo.frontend`) detects, stereo-matches and tracks
    features; the truth of each row comes from the renderer's corner ground truth.
-3. The flight estimator (``stereonav.flight.estimate_sequence``, C++) links every pair
-   (k, k + key_frame_spacing); the motion tracker (``stereonav.flight.MotionTracker``, when the
-   module has it) turns the increments into the angular velocity and the centroid.
+3. The flight measurement path (``stereonav.flight.track_sequence``, C++): the estimator links
+   every pair (k, k + key_frame_spacing) and the motion tracker turns the increments into the
+   angular velocity and the centroid, its constant-rate prediction seeding each estimate.
 4. Scoring (per pair; DESIGN.md §3, §6): rotation error = principal angle of
-   A(σ_est)·A(σ_true)ᵀ [deg]; r_c error = |r_c,est − r_c,true| [m]; the per-pair Cramér–Rao bound
-   (``stereonav.crb.frame_pair_crb_batch``) from the true positions of the pair's true
-   correspondences; the tracker's |ω_est − ω_true| [deg/s] and |r_est − r_TC_C| [m].
+   A(σ_est)·A(σ_true)ᵀ [deg]; r_c error = |r_c,est − r_c,true| [m]; the tracker's
+   |ω_est − ω_true| [deg/s] and |r_est − r_TC_C| [m] and its update status; the per-pair
+   Cramér–Rao bound (``stereonav.crb.frame_pair_crb_batch``) from the true positions of the
+   pair's true correspondences, evaluated on the systematic subsample of pairs with
+   ``k0 % CRB_PAIR_STRIDE == 0`` (every 10th pair; NaN elsewhere): the bound is a smooth
+   function of the geometry, so its per-bin RMS and the error/bound ratios are estimated from
+   that subsample at a tenth of the cost (docs/montecarlo.md).
 
 The returned arrays are those of :mod:`stereonav.montecarlo.summary`, plus ``k0``, ``count``,
 ``n_true_inliers``, ``num_inliers``, ``iterations``, ``inlier_precision``,
-``all_inlier_sample_drawn`` (per pair). Stage timings go to the ``time_*`` scalars.
+``all_inlier_sample_drawn``, ``tracker_status`` (per pair). Stage timings go to the ``time_*``
+scalars.
 """
 from __future__ import annotations
 
@@ -34,10 +39,14 @@ import numpy as np
 from .seeds import sub_seeds
 
 __all__ = ["limit_frames", "debris_trial", "trial_setup", "render_example_frame", "estimator_config",
-           "flight_camera", "score_pairs", "STREAMS"]
+           "flight_camera", "score_pairs", "tracker_config", "tracker_scores", "STREAMS", "CRB_PAIR_STRIDE",
+           "TRACKER_REJECTED"]
 
 STREAMS = ("truth", "landmarks", "measurements", "estimator", "render")
 MIN_TRUE_CORRESPONDENCES = 3  # fewer: the pair carries no motion information (target out of view)
+# The Cramér–Rao bound is evaluated on pairs with k0 % CRB_PAIR_STRIDE == 0 (module docstring).
+CRB_PAIR_STRIDE = 10
+TRACKER_REJECTED = 10  # stereonav.flight.Status.kRejected: the tracker's gate or SNR floor refused it
 
 
 def limit_frames(preset: dict, frames: int) -> dict:
@@ -148,8 +157,13 @@ def tracker_scores(est: dict, truth, k1: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def debris_trial(preset: dict, seed: int, *, method: str = "fast", mode: str = "measurements",
-                 frames: int | None = None) -> dict:
-    """One seeded trial of a stereo scenario (module docstring); returns per-pair arrays."""
+                 frames: int | None = None, crb_stride: int = CRB_PAIR_STRIDE) -> dict:
+    """One seeded trial of a stereo scenario (module docstring); returns per-pair arrays.
+
+    ``crb_stride``: the Cramér–Rao bound is computed for pairs with ``k0 % crb_stride == 0``
+    (1 = every pair; campaigns use the default ``CRB_PAIR_STRIDE``)."""
+    if int(crb_stride) < 1:
+        raise ValueError(f"crb_stride must be >= 1, got {crb_stride}")
     import stereonav.flight as fl
 
     from stereonav.crb import frame_pair_crb_batch
@@ -193,15 +207,20 @@ def debris_trial(preset: dict, seed: int, *, method: str = "fast", mode: str = "
     arrays = score_pairs(est, pairs["sigma"], pairs["r_c"], pairs["is_inlier"], pairs["count"])
 
     t0 = time.perf_counter()
-    with np.errstate(invalid="ignore", divide="ignore"):  # unobservable pairs come back as +inf
-        rot_b, rc_b = frame_pair_crb_batch(pairs["p_t_C"], pairs["sigma"], pairs["r_c"], rig.focal_px,
-                                           rig.baseline_m, max(pixel_sigma, 1e-6))
+    sub = np.flatnonzero(np.asarray(pairs["k0"]) % int(crb_stride) == 0)
+    rot_b = np.full(arrays["status"].size, np.nan)
+    rc_b = np.full(arrays["status"].size, np.nan)
+    if sub.size:
+        with np.errstate(invalid="ignore", divide="ignore"):  # unobservable pairs come back as +inf
+            rot_b[sub], rc_b[sub] = frame_pair_crb_batch(pairs["p_t_C"][sub], pairs["sigma"][sub], pairs["r_c"][sub],
+                                                         rig.focal_px, rig.baseline_m, max(pixel_sigma, 1e-6))
     times["time_crb_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     om, cen = tracker_scores(est, truth, pairs["k1"])
     times["time_tracker_s"] = time.perf_counter() - t0
     arrays.update({"t_s": truth.t[pairs["k0"]], "k0": pairs["k0"].astype(np.int32), "range_m": pairs["range_m"],
-                   "crb_rot_deg": np.degrees(rot_b), "crb_rc_m": rc_b, "omega_err_deg_s": om, "centroid_err_m": cen})
+                   "crb_rot_deg": np.degrees(rot_b), "crb_rc_m": rc_b, "omega_err_deg_s": om, "centroid_err_m": cen,
+                   "tracker_status": np.asarray(est["tracker_status"]).astype(np.uint8)})
     return {"arrays": arrays, "scalars": {**times, "pixel_sigma_px": pixel_sigma}}
 
 

@@ -3,17 +3,21 @@
 State: sigma_BN (MRP of body B relative to inertial N, short set) and omega_BN_B (angular
 velocity of B relative to N, B components). Conventions of ``mrp.py`` (passive DCMs,
 Basilisk-compatible). References: Schaub & Junkins (S&J) eq 4.34 (Euler's equations),
-eq 4.163 (gravity gradient), eq 3.163 (MRP kinematics), section 4.4.3 (axisymmetric
-torque-free motion); paper 001 (Simakov & Ustyugov) eq 1 and the torque expressions above it.
+eq 4.163 (gravity gradient), eq 3.163 (MRP kinematics), eq 3.104 (Euler-parameter kinematics,
+used inside ``propagate``), section 4.4.3 (axisymmetric torque-free motion); paper 001
+(Simakov & Ustyugov) eq 1 and the torque expressions above it.
 """
 
 from __future__ import annotations
+
+import bisect
+import math
 
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from .mrp import mrp_short, mrp_to_dcm
+from .mrp import mrp_short, mrp_to_dcm, mrp_to_quat, quat_to_mrp
 from .orbits import MU_EARTH
 
 __all__ = [
@@ -21,6 +25,8 @@ __all__ = [
     "gravity_gradient_torque",
     "euler_rhs",
     "propagate",
+    "TRUTH_RTOL",
+    "TRUTH_ATOL",
     "kinetic_energy",
     "angular_momentum_N",
     "axisymmetric_torque_free",
@@ -69,48 +75,124 @@ def euler_rhs(omega_B, inertia_B, torque_B=None) -> np.ndarray:
     return np.linalg.solve(I, (-np.cross(w, w @ I.T) + L)[..., None])[..., 0]
 
 
+# Tolerances of the truth simulation (``scenario.simulate_truth``), chosen by an accuracy
+# budget (docs/montecarlo.md, "Truth accuracy budget"): over the 200 s debris-approach run the
+# attitude differs from the rtol = atol = 1e-12 solution by < 1e-8 rad (measured ~1e-9 rad at
+# most over dispersed tumbles) and the rate by < 1e-9 rad/s, i.e. 4-5 orders of magnitude below
+# the best per-pair estimator error (~2.4e-4 rad at 10-20 m) and below what 0.1 px of pixel noise
+# can resolve; tested in tests/python/test_sim_dynamics.py. ``propagate`` itself defaults to 1e-12.
+TRUTH_RTOL = 1e-10
+TRUTH_ATOL = 1e-12
+
+
+def _fast_position(r_of_t):
+    """r_N(t) -> (x, y, z) Python floats, cheap enough for the ODE right-hand side.
+
+    A ``CubicSpline`` (what ``_position_function`` builds from sampled positions) is evaluated
+    from its own piecewise-polynomial coefficients with Horner's rule on plain floats: the same
+    spline (identical coefficients, agreement to rounding), without scipy's per-call overhead
+    (~20 us). On a uniform grid the interval is found by division, otherwise by bisection.
+    """
+    if r_of_t is None:
+        return None
+    if isinstance(r_of_t, CubicSpline) and r_of_t.c.ndim == 3 and r_of_t.c.shape[0] == 4 and r_of_t.c.shape[2] == 3:
+        xs = r_of_t.x.tolist()
+        c = r_of_t.c  # (4, n_intervals, 3): c[m, i, j] multiplies (t - x_i)^(3 - m)
+        coef = np.ascontiguousarray(c.transpose(1, 2, 0)).reshape(c.shape[1], 12).tolist()  # [i][4 j + m]
+        n = len(coef)
+        x0 = xs[0]
+        h = (xs[-1] - xs[0]) / n
+        uniform = bool(np.all(np.abs(np.diff(r_of_t.x) - h) <= 1e-9 * abs(h)))
+
+        def r_fast(t):
+            if uniform:
+                i = int((t - x0) / h)
+                i = 0 if i < 0 else (n - 1 if i > n - 1 else i)
+                if i > 0 and t < xs[i]:
+                    i -= 1
+                elif i < n - 1 and t >= xs[i + 1]:
+                    i += 1
+            else:
+                i = bisect.bisect_right(xs, t) - 1
+                i = 0 if i < 0 else (n - 1 if i > n - 1 else i)
+            d = t - xs[i]
+            a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3 = coef[i]
+            return (((a0 * d + a1) * d + a2) * d + a3, ((b0 * d + b1) * d + b2) * d + b3,
+                    ((c0 * d + c1) * d + c2) * d + c3)
+
+        return r_fast
+
+    def r_call(t):
+        v = np.asarray(r_of_t(t), dtype=float).reshape(3)
+        return (float(v[0]), float(v[1]), float(v[2]))
+
+    return r_call
+
+
 def _make_rhs(I: np.ndarray, r_of_t, mu: float):
-    """Build the ODE right-hand side for y = [sigma_BN, omega_BN_B] (S&J eqs 3.163, 4.34, 4.163)."""
-    I_inv = np.linalg.inv(I)
+    """ODE right-hand side for y = [beta_BN (scalar-first Euler parameters), omega_BN_B].
+
+    Kinematics beta' = 1/2 [B(beta)] omega (S&J eq 3.104), Euler's equations with the
+    gravity-gradient torque (eqs 4.34, 4.163), with r_B = [BN(beta)] r_N (eq 3.97, divided by
+    |beta|^2 so a slightly unnormalised beta still gives a rotation). Written out on Python
+    floats with the inertia and its inverse precomputed: a 3x3 np.cross/matmul costs more in
+    call overhead than the arithmetic, and this is called ~10^3 times per trial.
+    """
+    (I11, I12, I13), (I21, I22, I23), (I31, I32, I33) = I.tolist()
+    (J11, J12, J13), (J21, J22, J23), (J31, J32, J33) = np.linalg.inv(I).tolist()
+    rpos = _fast_position(r_of_t)
+    k3 = 3.0 * mu
 
     def rhs(t, y):
-        s, w = y[:3], y[3:]
-        s2 = s @ s
-        # B(s) omega written out (mrp_bmat) to keep the per-call overhead low.
-        sdot = 0.25 * ((1.0 - s2) * w + 2.0 * np.cross(s, w) + 2.0 * (s @ w) * s)
-        torque = -np.cross(w, I @ w)
-        if r_of_t is not None:
-            r_B = mrp_to_dcm(s) @ r_of_t(t)
-            rn = np.sqrt(r_B @ r_B)
-            torque = torque + 3.0 * mu / rn**5 * np.cross(r_B, I @ r_B)
-        return np.concatenate([sdot, I_inv @ torque])
+        b0, b1, b2, b3, w1, w2, w3 = y.tolist()
+        h1 = I11 * w1 + I12 * w2 + I13 * w3
+        h2 = I21 * w1 + I22 * w2 + I23 * w3
+        h3 = I31 * w1 + I32 * w2 + I33 * w3
+        L1 = h2 * w3 - h3 * w2  # -omega x (I omega)
+        L2 = h3 * w1 - h1 * w3
+        L3 = h1 * w2 - h2 * w1
+        if rpos is not None:
+            x, yy, z = rpos(t)
+            q00, q11, q22, q33 = b0 * b0, b1 * b1, b2 * b2, b3 * b3
+            q01, q02, q03, q12, q13, q23 = b0 * b1, b0 * b2, b0 * b3, b1 * b2, b1 * b3, b2 * b3
+            n2 = q00 + q11 + q22 + q33
+            rx = ((q00 + q11 - q22 - q33) * x + 2.0 * (q12 + q03) * yy + 2.0 * (q13 - q02) * z) / n2
+            ry = (2.0 * (q12 - q03) * x + (q00 - q11 + q22 - q33) * yy + 2.0 * (q23 + q01) * z) / n2
+            rz = (2.0 * (q13 + q02) * x + 2.0 * (q23 - q01) * yy + (q00 - q11 - q22 + q33) * z) / n2
+            R2 = rx * rx + ry * ry + rz * rz
+            k = k3 / (R2 * R2 * math.sqrt(R2))  # 3 mu / R^5
+            g1 = I11 * rx + I12 * ry + I13 * rz
+            g2 = I21 * rx + I22 * ry + I23 * rz
+            g3 = I31 * rx + I32 * ry + I33 * rz
+            L1 += k * (ry * g3 - rz * g2)
+            L2 += k * (rz * g1 - rx * g3)
+            L3 += k * (rx * g2 - ry * g1)
+        return np.array((0.5 * (-b1 * w1 - b2 * w2 - b3 * w3), 0.5 * (b0 * w1 - b3 * w2 + b2 * w3),
+                         0.5 * (b3 * w1 + b0 * w2 - b1 * w3), 0.5 * (-b2 * w1 + b1 * w2 + b0 * w3),
+                         J11 * L1 + J12 * L2 + J13 * L3, J21 * L1 + J22 * L2 + J23 * L3,
+                         J31 * L1 + J32 * L2 + J33 * L3))
 
     return rhs
 
 
-def _shadow_event(_t, y):
-    """Event function |sigma|^2 - 1: crosses zero upwards when the MRP leaves the short set."""
-    return y[:3] @ y[:3] - 1.0
+def propagate(sigma0_BN, omega0_BN_B, inertia_B, t, r_N=None, mu: float = MU_EARTH, rtol: float = 1e-12, atol: float = 1e-12):
+    """Propagate a rigid body's attitude with Euler's equations (DOP853); MRPs in and out.
 
+    I omega' = -omega x I omega + L (S&J eq 4.34). With ``r_N`` (len(t), 3) [m] (the body's ECI
+    position at the times ``t``, interpolated with a cubic spline) or a callable r_N(t) -> (3,),
+    the gravity-gradient torque of ``gravity_gradient_torque`` is applied; otherwise the motion
+    is torque-free.
 
-_shadow_event.terminal = True
-_shadow_event.direction = 1.0
-
-
-def propagate(sigma0_BN, omega0_BN_B, inertia_B, t, r_N=None, mu: float = MU_EARTH, rtol: float = 1e-12, atol: float = 1e-12, max_switches: int = 100000):
-    """Propagate a rigid body's attitude with Euler's equations and MRP kinematics (DOP853).
-
-    d sigma/dt = 1/4 B(sigma) omega (S&J eq 3.163), I omega' = -omega x I omega + L (eq 4.34).
-    With ``r_N`` (len(t), 3) [m] (the body's ECI position at the times ``t``, interpolated with a
-    cubic spline) or a callable r_N(t) -> (3,), the gravity-gradient torque of
-    ``gravity_gradient_torque`` is applied; otherwise the motion is torque-free.
-
-    Shadow switch: a terminal event stops the integration when |sigma| reaches 1, sigma is
-    replaced by its shadow -sigma/|sigma|^2 (S&J eq 3.148; same attitude, continuous omega)
-    and the integration restarts, so every output is the short set (|sigma| <= 1).
+    The attitude is integrated as Euler parameters (beta' = 1/2 B(beta) omega, S&J eq 3.104),
+    which have no singularity: one integration over the whole span, no shadow-set events and
+    restarts as an MRP state needs. The outputs are converted to the short MRP set
+    (``quat_to_mrp`` normalises beta, so the constraint drift of order rtol never enters), which
+    is the MRP solution d sigma/dt = 1/4 B(sigma) omega (eq 3.163) with shadow switches at
+    |sigma| = 1.
 
     Arguments: ``sigma0_BN`` (3,), ``omega0_BN_B`` (3,) [rad/s] at t[0]; ``inertia_B`` (3,) or
-    (3, 3) [kg m^2]; ``t`` (K,) strictly increasing [s]. Returns (sigma_BN, omega_BN_B), (K, 3).
+    (3, 3) [kg m^2]; ``t`` (K,) strictly increasing [s]; ``rtol``/``atol`` of DOP853 (the truth
+    simulation uses ``TRUTH_RTOL``/``TRUTH_ATOL``). Returns (sigma_BN, omega_BN_B), (K, 3).
     """
     s0 = np.asarray(sigma0_BN, dtype=float)
     w0 = np.asarray(omega0_BN_B, dtype=float)
@@ -121,30 +203,14 @@ def propagate(sigma0_BN, omega0_BN_B, inertia_B, t, r_N=None, mu: float = MU_EAR
     if t.ndim != 1 or t.size < 1 or (t.size > 1 and np.any(np.diff(t) <= 0.0)):
         raise ValueError("t must be a non-empty, strictly increasing 1-D array")
     r_of_t = _position_function(r_N, t)
+    y0 = np.concatenate([mrp_to_quat(mrp_short(s0)), w0])
+    if t.size == 1:
+        return mrp_short(s0)[None].copy(), w0[None].copy()
     rhs = _make_rhs(I, r_of_t, mu)
-    y = np.concatenate([mrp_short(s0), w0])
-    out = np.empty((t.size, 6))
-    out[0] = y
-    t_now, k = t[0], 1
-    for _ in range(max_switches):
-        if k >= t.size:
-            break
-        sol = solve_ivp(rhs, (t_now, t[-1]), y, method="DOP853", t_eval=t[k:], rtol=rtol, atol=atol, events=_shadow_event)
-        if sol.status == -1:
-            raise RuntimeError(f"attitude propagation failed: {sol.message}")
-        n_out = sol.t.size
-        out[k : k + n_out] = sol.y.T
-        k += n_out
-        if sol.status != 1:
-            break
-        t_now = sol.t_events[0][0]
-        y = sol.y_events[0][0].copy()
-        y[:3] = -y[:3] / (y[:3] @ y[:3])
-    else:
-        raise RuntimeError("attitude propagation: too many shadow switches")
-    if k < t.size:
-        raise RuntimeError("attitude propagation stopped before the last output time")
-    return mrp_short(out[:, :3]), out[:, 3:]
+    sol = solve_ivp(rhs, (t[0], t[-1]), y0, method="DOP853", t_eval=t, rtol=rtol, atol=atol)
+    if sol.status != 0 or sol.t.size != t.size:
+        raise RuntimeError(f"attitude propagation failed: {sol.message}")
+    return quat_to_mrp(sol.y[:4].T), np.ascontiguousarray(sol.y[4:].T)
 
 
 def _position_function(r_N, t: np.ndarray):

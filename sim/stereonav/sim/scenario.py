@@ -637,7 +637,9 @@ def _target_attitude(preset: Mapping, dcm_CN: np.ndarray, r_TN_N: np.ndarray, t:
         return np.tile(dcm_to_mrp(dcm_TC0), (K, 1)), np.zeros((K, 3))
     sigma_TN0 = dcm_to_mrp(dcm_TC0 @ dcm_CN)
     r_N = r_TN_N if tg["gravity_gradient"] else None
-    sigma_TN, omega_TN_T = attitude.propagate(sigma_TN0, omega0, tg["inertia_kgm2"], t, r_N=r_N)
+    # truth tolerances from the accuracy budget of attitude.TRUTH_RTOL (docs/montecarlo.md)
+    sigma_TN, omega_TN_T = attitude.propagate(sigma_TN0, omega0, tg["inertia_kgm2"], t, r_N=r_N,
+                                              rtol=attitude.TRUTH_RTOL, atol=attitude.TRUTH_ATOL)
     dcm_TC = mrp_to_dcm(sigma_TN) @ dcm_CN.T
     return dcm_to_mrp(dcm_TC), omega_TN_T
 
