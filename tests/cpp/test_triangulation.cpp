@@ -7,19 +7,13 @@
 
 #include "stereonav/geometry/triangulation.hpp"
 #include "stereonav/math/prng.hpp"
+#include "support/synthetic_pairs.hpp"
 
 using namespace stereonav;
 
 namespace {
 
-StereoCamera<double> debris_camera() {
-  StereoCamera<double> c;
-  c.focal_px = 6909.0;
-  c.cx_px = 1024.0;
-  c.cy_px = 1024.0;
-  c.baseline_m = 0.3;
-  return c;
-}
+using bench::debris_camera;
 
 /// Pinhole projection of DESIGN.md section 3 for both cameras.
 void project(const StereoCamera<double>& c, const Vec3<double>& p, Vec2<double>& l, Vec2<double>& r) {

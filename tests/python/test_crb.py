@@ -10,7 +10,7 @@
   scored exactly as the module docstring defines the errors;
 * the debris reference numbers of DESIGN.md section 6 (range scaling and the r_c/rotation
   coupling; see test_debris_reference_numbers for the absolute level).
-Run: cd /work/main && PYTHONPATH=sim python -m pytest tests/python/test_crb.py -q
+Run from the repository root: PYTHONPATH=sim python -m pytest tests/python/test_crb.py -q
 """
 
 from __future__ import annotations

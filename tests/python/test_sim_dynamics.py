@@ -3,7 +3,7 @@
 Every check compares against an independent reference: scipy's Rotation, analytic solutions
 (Kepler, Clohessy-Wiltshire ODE, axisymmetric torque-free motion, J2 node regression, pitch
 libration), conservation laws, or finite differences.
-Run: cd /work/main && PYTHONPATH=sim python -m pytest tests/python/test_sim_dynamics.py -q
+Run from the repository root: PYTHONPATH=sim python -m pytest tests/python/test_sim_dynamics.py -q
 """
 
 from __future__ import annotations
