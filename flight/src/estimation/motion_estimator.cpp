@@ -339,9 +339,9 @@ bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::
       ba_w_[k] = W;
       ba_gp_[k] = gp;
     }
-    if (c > cost) {  // the last step went uphill: undo it and damp harder (bounded by the loop)
-      return have_h;  // m and P were only committed after a cost check; see below
-    }
+    // Steps are committed only after the cost check below, so c never exceeds the last accepted
+    // cost; this guard only protects against round-off in the re-evaluation.
+    if (c > cost) return have_h;
     cost = c;
     H_out = H;
     have_h = true;

@@ -228,22 +228,20 @@ def _run_local_pool(cfg: CampaignConfig, pending: list[int], workers: int, on_re
                 while queue and len(live) < workers:
                     i = queue.pop(0)
                     live[pool.submit(execute_trial, *args(i))] = i
-                done, _ = wait(set(live), return_when=FIRST_COMPLETED)
-                for f in done:
+                def collect(f):
                     i = live.pop(f)
                     try:
                         on_result(f.result())
                     except BrokenProcessPool:
                         crashes[i] = crashes.get(i, 0) + 1
                         (isolated if crashes[i] >= 2 else retry).append(i)
+
+                done, _ = wait(set(live), return_when=FIRST_COMPLETED)
+                for f in done:
+                    collect(f)
                 if retry or isolated:  # the pool is broken: collect the other in-flight trials too
                     for f in list(live):
-                        i = live.pop(f)
-                        try:
-                            on_result(f.result())
-                        except BrokenProcessPool:
-                            crashes[i] = crashes.get(i, 0) + 1
-                            (isolated if crashes[i] >= 2 else retry).append(i)
+                        collect(f)
                     break
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
