@@ -17,7 +17,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from stereonav.montecarlo.campaign import DEFAULT_TRIAL_FN, CampaignConfig, ConfigMismatch, run_campaign
+    from stereonav.montecarlo.campaign import CampaignConfig, ConfigMismatch, run_campaign
+    from stereonav.montecarlo.kinds import campaign_kind, resolve
     from stereonav.montecarlo.trials import limit_frames
     from stereonav.sim.scenario import PresetError, apply_override, load_preset
 
@@ -30,6 +31,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"stereonav run: {exc}", file=sys.stderr)
         return 2
     mc = preset.get("montecarlo", {})
+    try:
+        kind = campaign_kind(preset)
+    except ValueError as exc:
+        print(f"stereonav run: {exc}", file=sys.stderr)
+        return 2
     trials = args.trials if args.trials is not None else int(mc.get("trials", 100))
     seed = args.seed if args.seed is not None else int(mc.get("seed", 0))
     method = args.method or preset.get("estimator", {}).get("method", "fast")
@@ -40,7 +46,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         cfg = CampaignConfig(scenario=preset["scenario"]["name"], preset=preset, trials=trials, seed=seed,
                              method=method, mode=args.mode, frames=frames, overrides=overrides,
-                             trial_fn=args.trial_fn or DEFAULT_TRIAL_FN)
+                             trial_fn=args.trial_fn or kind.trial)
         res = run_campaign(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress,
                            report=not args.no_report, retry_errors=args.retry_errors)
     except ConfigMismatch as exc:
@@ -51,27 +57,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
-    s = res.summary
-    t = res.timing
-    print(f"campaign {cfg.scenario}: {s['trials']['ok']} ok / {s['trials']['error']} error trials, "
-          f"{s['pairs']['scored']} scored pairs, {s['pairs']['failures']} failures; "
+    s, t = res.summary, res.timing
+    print(f"campaign {cfg.scenario}: {s['trials']['ok']} ok / {s['trials']['error']} error trials; "
           f"ran {res.ran} trials in {t['wall_s']:.1f} s")
-    for b in s["range_bins"]:
-        if b["scored"]:
-            lo, hi = b["range_m"]
-            rot, rc, cr = b["rotation_deg"], b["translation_rc_m"], b["cramer_rao"]
-            ratio = cr["rotation"]["rms_ratio"]
-            print(f"  range [{lo:g}, {'inf' if hi is None else format(hi, 'g')}) m: {b['scored']} pairs, "
-                  f"rotation RMS {_f(rot['rms'])} max {_f(rot['max'])} deg, r_c RMS {_f(rc['rms'])} "
-                  f"max {_f(rc['max'])} m, CRB ratio rot RMS {_f(ratio)} median {_f(cr['rotation']['median_ratio'])}")
+    for line in resolve(kind.lines)(s):
+        print(line)
     print(f"summary: {res.out_dir / 'summary.json'}")
     if res.report is not None:
         print(f"report:  {res.report.resolve()}")
     return 0
-
-
-def _f(x) -> str:
-    return "-" if x is None else f"{x:.4g}"
 
 
 def _cmd_ransac_table(args: argparse.Namespace) -> int:

@@ -20,8 +20,9 @@ Execution back-ends:
   error trial.
 
 Trial functions: ``fn(preset, seed, *, method, mode, frames) -> {"arrays": {...}, "scalars":
-{...}}`` named by ``"module:function"`` (importable on every worker); the default is
-:func:`stereonav.montecarlo.trials.debris_trial`. The per-pair arrays the summary reads are
+{...}}`` named by ``"module:function"`` (importable on every worker); the default is the trial of
+the preset's campaign kind (:mod:`stereonav.montecarlo.kinds`; :func:`stereonav.montecarlo.trials.debris_trial`
+for the debris kind), whose summary and report functions the campaign uses too. The per-pair arrays the summary reads are
 listed in :mod:`stereonav.montecarlo.summary`. An exception in a trial is caught in the worker
 and stored with its traceback (status ``'error'``); it never stops the campaign.
 """
@@ -286,8 +287,11 @@ def run_campaign(cfg: CampaignConfig, out_dir: str | Path, *, workers: int = 1, 
                  progress: bool = True, report: bool = True, retry_errors: bool = False,
                  log: Callable[[str], None] | None = None) -> CampaignResult:
     """Run (or resume) a campaign into ``out_dir``; see the module docstring."""
-    from .summary import build_summary, timing_summary
+    from .kinds import campaign_kind, resolve
+    from .summary import timing_summary
 
+    kind = campaign_kind(cfg.preset)
+    build_summary = resolve(kind.summary)
     log = log or (lambda msg: print(msg, file=sys.stderr))
     out = Path(out_dir)
     ident = cfg.identity()
@@ -338,9 +342,7 @@ def run_campaign(cfg: CampaignConfig, out_dir: str | Path, *, workers: int = 1, 
         report_path = None
         t_rep = time.perf_counter()
         if report:
-            from .report import write_report
-
-            report_path = write_report(out, store, cfg, summary)
+            report_path = resolve(kind.report)(out, store, cfg, summary)
         timing = timing_summary(store, cfg, wall_s=t_trials, report_s=time.perf_counter() - t_rep, ran=ran,
                                 workers=workers, scheduler=scheduler)
         write_json(out / "timing.json", timing)

@@ -36,7 +36,7 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
-__all__ = ["SUMMARY_SCHEMA", "RANGE_BINS_M", "PAPER_000", "build_summary", "timing_summary", "load_campaign_arrays",
+__all__ = ["SUMMARY_SCHEMA", "RANGE_BINS_M", "PAPER_000", "build_summary", "summary_lines", "timing_summary", "load_campaign_arrays",
            "error_stats", "range_bin_index"]
 
 SUMMARY_SCHEMA = "stereonav.montecarlo.summary/1"
@@ -210,6 +210,24 @@ def build_summary(store, cfg, chash: str) -> dict:
                                    "crb_rotation_deg_rms": wblk["cramer_rao"]["rotation"]["bound_rms"],
                                    "crb_translation_rc_m_rms": wblk["cramer_rao"]["translation_rc"]["bound_rms"]}},
     }
+
+
+def _g(x) -> str:
+    return "n/a" if x is None else f"{x:.4g}"
+
+
+def summary_lines(s: Mapping) -> list[str]:
+    """The console lines of ``stereonav run`` for a debris campaign: pairs, then one per range bin."""
+    out = [f"  {s['pairs']['scored']} scored pairs, {s['pairs']['failures']} failures"]
+    for b in s["range_bins"]:
+        if b["scored"]:
+            lo, hi = b["range_m"]
+            rot, rc, cr = b["rotation_deg"], b["translation_rc_m"], b["cramer_rao"]
+            out.append(f"  range [{lo:g}, {'inf' if hi is None else format(hi, 'g')}) m: {b['scored']} pairs, "
+                       f"rotation RMS {_g(rot['rms'])} max {_g(rot['max'])} deg, r_c RMS {_g(rc['rms'])} "
+                       f"max {_g(rc['max'])} m, CRB ratio rot RMS {_g(cr['rotation']['rms_ratio'])} "
+                       f"median {_g(cr['rotation']['median_ratio'])}")
+    return out
 
 
 def _last_line(tb: str | None) -> str:

@@ -187,6 +187,8 @@ SCHEMA: dict[str, Field] = {
     "filter.initial_position_error_m": _f("1-sigma initial position error per axis [m]", ge=0.0),
     "filter.initial_velocity_error_mps": _f("1-sigma initial velocity error per axis [m/s]", ge=0.0),
     "filter.process_noise_mps2": _f("1-sigma unmodelled acceleration per axis [m/s^2]", ge=0.0),
+    "montecarlo.kind": _s("campaign kind: trial, summary and report (stereonav.montecarlo.kinds)", default="debris",
+                          choices=("debris", "formation", "separation")),
     "montecarlo.trials": _i("number of Monte Carlo trials", default=100, ge=1),
     "montecarlo.seed": _i("base seed of the campaign", default=0, ge=0),
     "montecarlo.attitude_dispersion": _s("initial-attitude dispersion", default="none", choices=("none", "gaussian", "uniform")),
