@@ -21,7 +21,7 @@ void bind_tracker(py::module_& m) {
   py::class_<TCfg>(m, "TrackerConfig", "Configuration of MotionTracker (constant-rate tumble, key frames).")
       .def(py::init([](double dt_s, std::uint32_t key_frame_spacing, double omega_noise, double accel_noise,
                        double centroid_bias_sigma_m, double gate_chi2, double initial_omega_sigma,
-                       double initial_velocity_sigma, double min_increment_snr) {
+                       double initial_velocity_sigma, double min_increment_snr, double max_gap_s) {
              TCfg c;
              c.dt_s = dt_s;
              c.key_frame_spacing = key_frame_spacing;
@@ -32,19 +32,22 @@ void bind_tracker(py::module_& m) {
              c.initial_omega_sigma = initial_omega_sigma;
              c.initial_velocity_sigma = initial_velocity_sigma;
              c.min_increment_snr = min_increment_snr;
+             c.max_gap_s = max_gap_s;
              const Status s = c.validate();
              if (!ok(s))
                throw py::value_error(std::string("TrackerConfig: ") + to_string(s) +
                                      " (dt_s > 0, key_frame_spacing 1.." + std::to_string(cap::kMaxKeyFrameSpacing) +
-                                     ", noises >= 0, gate and initial sigmas > 0)");
+                                     ", noises >= 0, gate and initial sigmas > 0, dt_s * key_frame_spacing <= max_gap_s <= " +
+                                     std::to_string(static_cast<int>(kMaxTrackerGapS)) + " s)");
              return c;
            }),
            py::kw_only(), py::arg("dt_s") = 0.1, py::arg("key_frame_spacing") = 1, py::arg("omega_noise") = 1e-7,
            py::arg("accel_noise") = 1e-6, py::arg("centroid_bias_sigma_m") = 0.05, py::arg("gate_chi2") = 16.27,
            py::arg("initial_omega_sigma") = 0.2, py::arg("initial_velocity_sigma") = 1.0,
-           py::arg("min_increment_snr") = 3.0)
+           py::arg("min_increment_snr") = 3.0, py::arg("max_gap_s") = 10.0)
       .def_readonly("dt_s", &TCfg::dt_s)
-      .def_readonly("key_frame_spacing", &TCfg::key_frame_spacing);
+      .def_readonly("key_frame_spacing", &TCfg::key_frame_spacing)
+      .def_readonly("max_gap_s", &TCfg::max_gap_s, "[s] longest propagated frame gap");
 
   py::class_<TrackerState<double>>(m, "TrackerState", "Tracker output after the last update.")
       .def_readonly("status", &TrackerState<double>::status)

@@ -16,6 +16,8 @@ add_executable(stereonav_tests
   test_differential_evolution.cpp
   test_motion_estimator.cpp
   test_motion_tracker.cpp
+  test_fuzz_regressions.cpp
+  test_bad_input_catalogue.cpp
 )
 target_include_directories(stereonav_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stereonav_tests PRIVATE stereonav_core gtest gtest_main)
@@ -24,7 +26,7 @@ gtest_discover_tests(stereonav_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 1
 
 # The no-heap proof: the core recompiled with asserts on and EIGEN_RUNTIME_NO_MALLOC, linked with
 # counting malloc/new hooks (glibc targets: host and aarch64).
-if(CMAKE_SYSTEM_NAME STREQUAL "Linux")
+if(CMAKE_SYSTEM_NAME STREQUAL "Linux" AND NOT STEREONAV_SANITIZE)  # ASan owns malloc there
   add_executable(stereonav_noalloc_test noalloc/noalloc_main.cpp ${STEREONAV_CORE_SOURCES_ABS})
   target_include_directories(stereonav_noalloc_test PRIVATE ${PROJECT_SOURCE_DIR}/flight/include
                              ${CMAKE_CURRENT_SOURCE_DIR})

@@ -39,6 +39,7 @@ Status EstimatorConfig<S>::validate() const {
   if (de_refine_generations > cap::kMaxDeGenerations) return Status::kOutOfRange;
   if (!(de_box_rotation_rad > S(0) && de_box_rotation_rad <= S(3))) return Status::kOutOfRange;
   if (!(de_box_translation_m > S(0)) || !is_finite(de_box_translation_m)) return Status::kOutOfRange;
+  if (!(max_rotation_sigma_rad > S(0)) || !is_finite(max_rotation_sigma_rad)) return Status::kOutOfRange;
   return method == EstimatorMethod::kPaper ? de.validate() : Status::kOk;
 }
 
@@ -678,6 +679,11 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   T.template bottomRightCorner<3, 3>() = m.A.transpose();
   const Mat6<S> cov = T * Hinv * T.transpose() * (cfg_.pixel_sigma_px * cfg_.pixel_sigma_px);
   if (!all_finite(cov) || !all_finite(m.sigma) || !all_finite(m.r_c)) return fail(Status::kDegenerate);
+  // A rotation the data do not determine (collinear or coincident landmarks: the rotation about
+  // the line is unobservable, the damped normal matrix only looks invertible) is degenerate, not
+  // an estimate (bad-input catalogue).
+  const S max_var = cfg_.max_rotation_sigma_rad * cfg_.max_rotation_sigma_rad;
+  if (!(cov(0, 0) <= max_var && cov(1, 1) <= max_var && cov(2, 2) <= max_var)) return fail(Status::kDegenerate);
 
   // Report: L (eq 13) and the weighted RMS over the inliers; the per-row inlier mask.
   S L = S(0);

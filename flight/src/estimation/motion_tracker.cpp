@@ -16,6 +16,15 @@ Status TrackerConfig<S>::validate() const {
   if (!(omega_noise >= S(0)) || !(accel_noise >= S(0)) || !(centroid_bias_sigma_m >= S(0))) return Status::kOutOfRange;
   if (!is_finite(omega_noise) || !is_finite(accel_noise) || !is_finite(centroid_bias_sigma_m)) return Status::kOutOfRange;
   if (!(gate_chi2 > S(0)) || !(initial_omega_sigma > S(0)) || !(initial_velocity_sigma > S(0))) return Status::kOutOfRange;
+  // Physical upper bounds (found by fuzzing: a finite but huge noise density overflowed the
+  // covariance propagation to Inf): documented in motion_tracker.hpp.
+  if (!(omega_noise <= S(1)) || !(accel_noise <= S(100)) || !(centroid_bias_sigma_m <= S(100)) ||
+      !(gate_chi2 <= S(1e6)) || !(initial_omega_sigma <= S(10)) || !(initial_velocity_sigma <= S(1e3)) ||
+      !(min_increment_snr <= S(1e3)))
+    return Status::kOutOfRange;
+  if (!is_finite(max_gap_s) || !(max_gap_s >= dt_s * static_cast<S>(key_frame_spacing)) ||
+      !(max_gap_s <= S(kMaxTrackerGapS)))
+    return Status::kBadTime;
   if (!(min_increment_snr >= S(0)) || !is_finite(min_increment_snr)) return Status::kOutOfRange;
   return Status::kOk;
 }
@@ -78,7 +87,10 @@ void MotionTracker<S>::propagate(S dt) {
 template <typename S>
 Status MotionTracker<S>::update(const EstimateResult<S>& inc, S t_s) {
   if (!configured_) return Status::kNotInitialised;
-  if (!is_finite(t_s) || (have_time_ && !(t_s > st_.t_s))) {
+  // Refused, state kept: a time that is not finite, does not increase, or leaves a gap longer
+  // than max_gap_s (the propagation would lose all meaning; found by fuzzing: a gap of 1e308 s
+  // overflowed the centroid covariance to Inf).
+  if (!is_finite(t_s) || (have_time_ && (!(t_s > st_.t_s) || !(t_s - st_.t_s <= cfg_.max_gap_s)))) {
     st_.status = Status::kBadTime;
     st_.confidence = S(0);
     return st_.status;
@@ -96,7 +108,17 @@ Status MotionTracker<S>::update(const EstimateResult<S>& inc, S t_s) {
   const Vec3<S> base = ring_count_ >= K ? ring_[slot] : Vec3<S>::Zero();
   Vec3<S> incr = increment_from_rate(st_.omega_TC_C, dt_inc);
   Status result = inc.status;
-  const bool good = ok(inc.status) && all_finite(inc.sigma) && all_finite(inc.covariance);
+  const bool finite_inc = all_finite(inc.sigma) && all_finite(inc.covariance) && all_finite(inc.centroid_t1_C) &&
+                          all_finite(inc.centroid_cov);
+  // An increment flagged OK with a non-finite field is refused as such, never counted as an
+  // update (found by fuzzing: it used to return kOk without updating anything).
+  if (ok(inc.status) && !finite_inc) result = Status::kNonFinite;
+  // Its rotation covariance must be a covariance (bad-input catalogue: an indefinite one would
+  // make the Joseph update lose positive-definiteness, and sqrt(trace) a NaN).
+  Mat3<S> Rinv;
+  const bool spd_inc = finite_inc && inverse_spd3(Mat3<S>(inc.covariance.template topLeftCorner<3, 3>()), Rinv);
+  if (ok(inc.status) && finite_inc && !spd_inc) result = Status::kNotPositiveDefinite;
+  const bool good = ok(inc.status) && spd_inc;
   if (good) {
     // Rate update: z = omega from the increment, R = Cov(dtheta)/dt^2, inflated by K because
     // overlapping key-frame increments share frames (their errors are correlated).
@@ -135,8 +157,9 @@ Status MotionTracker<S>::update(const EstimateResult<S>& inc, S t_s) {
       }
     }
     // Centroid: the mean of the inlier points at t (visible surface), bias variance added.
-    if ((ok(result) || weak) && all_finite(inc.centroid_t1_C)) {
-      Mat3<S> Rc = inc.centroid_cov + Mat3<S>::Identity() * (cfg_.centroid_bias_sigma_m * cfg_.centroid_bias_sigma_m);
+    Mat3<S> Rc = inc.centroid_cov + Mat3<S>::Identity() * (cfg_.centroid_bias_sigma_m * cfg_.centroid_bias_sigma_m);
+    Mat3<S> Rci;
+    if ((ok(result) || weak) && inverse_spd3(Rc, Rci)) {  // the centroid's R must be a covariance too
       if (!st_.centroid_initialised) {
         st_.r_centroid_C = inc.centroid_t1_C;
         st_.v_centroid_C.setZero();

@@ -58,7 +58,8 @@ Status triangulate_general(const PhotoCamera<S>& cam1, const PhotoCamera<S>& cam
                            const Vec2<S>& uv1, const Vec2<S>& uv2, Vec3<S>& r_PC_C) {
   if (!all_finite(uv1) || !all_finite(uv2) || !all_finite(cam1.C) || !all_finite(cam2.C) ||
       !all_finite(cam1.centre_m) || !all_finite(cam2.centre_m) || !is_finite(cam1.focal_px) ||
-      !is_finite(cam2.focal_px))
+      !is_finite(cam2.focal_px) || !is_finite(cam1.cx_px) || !is_finite(cam1.cy_px) ||
+      !is_finite(cam2.cx_px) || !is_finite(cam2.cy_px))
     return Status::kNonFinite;
   if (!(cam1.focal_px > S(0)) || !(cam2.focal_px > S(0))) return Status::kInvalidArgument;
   // Eq 3: auxiliary coordinates R_j = C_j (u_j, v_j, -f_j), pixel offsets from the principal point.
@@ -71,8 +72,11 @@ Status triangulate_general(const PhotoCamera<S>& cam1, const PhotoCamera<S>& cam
   if (!(nn > S(1e-12) * r1.squaredNorm() * r2.squaredNorm())) return Status::kDegenerate;
   const S h = base.cross(r2).dot(n) / nn;  // least-squares eq 7
   if (!(h > S(0))) return Status::kOutOfRange;  // behind camera 1
-  r_PC_C = cam1.centre_m + h * r1;  // eq 2 / eq 4: R = H R1
-  return all_finite(r_PC_C) ? Status::kOk : Status::kOutOfRange;
+  const Vec3<S> r = cam1.centre_m + h * r1;  // eq 2 / eq 4: R = H R1
+  // Written only when finite: a failed call leaves the output untouched (found by fuzzing).
+  if (!all_finite(r)) return Status::kOutOfRange;
+  r_PC_C = r;
+  return Status::kOk;
 }
 
 // ---------------------------------------------------------------------------------------------

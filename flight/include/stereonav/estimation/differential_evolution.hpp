@@ -74,7 +74,9 @@ inline std::uint32_t draw_excluding(Prng& rng, std::uint32_t n_total, const std:
 /// Minimise cost(x) over the box lo[d] <= x[d] <= hi[d], d < D (D <= cap::kMaxDeDimensions).
 /// If seed_x is given it replaces the first member of the initial population (a prior or a
 /// closed-form hypothesis). Mutants leaving the box are reflected back into it. Bounded: at most
-/// NP * (G + 1) cost evaluations. Cost returns a non-negative value; non-finite costs lose.
+/// NP * (G + 1) cost evaluations. Cost returns a non-negative value; non-finite costs lose, and
+/// kNonFinite (out.x untouched) when no evaluation was finite. A non-finite seed_x: kNonFinite;
+/// a box that is not finite, inverted or whose width overflows: kInvalidArgument.
 template <typename S, typename Cost>
 Status differential_evolution(const DeConfig<S>& cfg, std::size_t D, const S* lo, const S* hi,
                               const std::common_type_t<S>* seed_x, Prng& rng, Cost&& cost, DeWorkspace<S>& ws,
@@ -82,10 +84,15 @@ Status differential_evolution(const DeConfig<S>& cfg, std::size_t D, const S* lo
   const Status cs = cfg.validate();
   if (!ok(cs)) return cs;
   if (D == 0 || D > cap::kMaxDeDimensions || lo == nullptr || hi == nullptr) return Status::kInvalidArgument;
-  for (std::size_t d = 0; d < D; ++d)
-    if (!is_finite(lo[d]) || !is_finite(hi[d]) || !(hi[d] >= lo[d])) return Status::kInvalidArgument;
+  for (std::size_t d = 0; d < D; ++d)  // a box whose width overflows cannot be sampled
+    if (!is_finite(lo[d]) || !is_finite(hi[d]) || !(hi[d] >= lo[d]) || !is_finite(hi[d] - lo[d]))
+      return Status::kInvalidArgument;
+  if (seed_x)
+    for (std::size_t d = 0; d < D; ++d)
+      if (!is_finite(seed_x[d])) return Status::kNonFinite;
   const std::uint32_t NP = cfg.population;
-  auto safe = [](S f) { return is_finite(f) ? f : S(3.0e38); };
+  constexpr S kLost = S(3.0e38);  // the fitness of a non-finite cost (it loses every selection)
+  auto safe = [](S f) { return is_finite(f) ? f : kLost; };
   std::uint32_t best = 0;
   for (std::uint32_t i = 0; i < NP; ++i) {
     for (std::size_t d = 0; d < D; ++d)
@@ -133,10 +140,11 @@ Status differential_evolution(const DeConfig<S>& cfg, std::size_t D, const S* lo
       }
     }
   }
-  for (std::size_t d = 0; d < D; ++d) out.x[d] = ws.pop[best][d];
-  out.f = ws.fit[best];
   out.evaluations = evals;
   out.generations = gen;
+  if (!(ws.fit[best] < kLost)) return Status::kNonFinite;  // the cost was never finite: no minimum
+  for (std::size_t d = 0; d < D; ++d) out.x[d] = ws.pop[best][d];
+  out.f = ws.fit[best];
   return Status::kOk;
 }
 

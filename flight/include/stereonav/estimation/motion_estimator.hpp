@@ -45,6 +45,9 @@ struct EstimatorConfig {
   S de_box_rotation_rad = S(0.05);      //!< [rad] half-width of the DE box around the prior rotation
   S de_box_translation_m = S(0.5);      //!< [m] half-width around the prior centroid displacement
   bool use_previous_as_prior = true;    //!< prior = last good increment (else zero motion)
+  /// [rad] an estimate whose rotation 1-sigma exceeds this on any axis is kDegenerate (collinear or
+  /// coincident landmarks); 0.1 rad is ~12x the per-pair bound at 80 m for the debris camera.
+  S max_rotation_sigma_rad = S(0.1);
   std::uint64_t seed = 1;               //!< PRNG seed (reset() re-seeds)
 
   Status validate() const;

@@ -15,6 +15,9 @@
 
 namespace stereonav {
 
+/// [s] upper bound of TrackerConfig::max_gap_s (keeps dt^3 terms of the propagation finite).
+constexpr double kMaxTrackerGapS = 3600.0;
+
 template <typename S>
 struct TrackerConfig {
   S dt_s = S(0.1);                       //!< [s] frame interval
@@ -30,6 +33,13 @@ struct TrackerConfig {
   /// increment is biased towards the estimator's starting point (docs/results.md), so averaging
   /// many of them would give a confident wrong rate. 0 disables.
   S min_increment_snr = S(3);
+  /// [s] longest gap between two frames that is propagated (dt_s * K <= max_gap_s <= kMaxTrackerGapS);
+  /// a longer gap is refused with kBadTime, the state kept: reset() the tracker to start again.
+  S max_gap_s = S(10);
+  /// kOk, or kBadTime (dt_s, max_gap_s) / kOutOfRange: K in 1..kMaxKeyFrameSpacing; every value
+  /// finite; 0 <= omega_noise <= 1, 0 <= accel_noise <= 100, 0 <= centroid_bias_sigma_m <= 100,
+  /// 0 < gate_chi2 <= 1e6, 0 < initial_omega_sigma <= 10, 0 < initial_velocity_sigma <= 1e3,
+  /// 0 <= min_increment_snr <= 1e3.
   Status validate() const;
 };
 

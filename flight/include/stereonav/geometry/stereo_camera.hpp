@@ -15,6 +15,8 @@ constexpr double kMaxPixelOffsetPx = 524288.0;  //!< [px] |u - cx|, |v - cy| (2^
 constexpr double kMinDisparityPx = 0.5;         //!< [px] below this the range is not observable
 constexpr double kMaxDisparityPx = 16384.0;     //!< [px] (2^14)
 constexpr double kMaxBaselineM = 8.0;           //!< [m]
+constexpr double kMinFocalPx = 1.0;             //!< [px] below it x = f B / p underflows (found by fuzzing)
+constexpr double kMinBaselineM = 1.0e-3;        //!< [m] 1 mm
 constexpr double kMaxFocalBaselinePxM = 32768.0;//!< [px m] f * B (fixed-point headroom)
 }  // namespace range
 
@@ -27,12 +29,14 @@ struct StereoCamera {
   S cy_px = S(0);       //!< [px] principal point, v
   S baseline_m = S(0);  //!< [m] B, left to right camera along +y
 
-  /// kOk when f > 0, 0 < B <= kMaxBaselineM, f*B <= kMaxFocalBaselinePxM and all are finite.
+  /// kOk when all are finite, f >= kMinFocalPx, kMinBaselineM <= B <= kMaxBaselineM and
+  /// f*B <= kMaxFocalBaselinePxM; kInvalidArgument for f or B <= 0, kOutOfRange otherwise.
   Status validate() const {
     if (!is_finite(focal_px) || !is_finite(cx_px) || !is_finite(cy_px) || !is_finite(baseline_m))
       return Status::kNonFinite;
     if (!(focal_px > S(0)) || !(baseline_m > S(0))) return Status::kInvalidArgument;
-    if (baseline_m > S(range::kMaxBaselineM) ||
+    if (focal_px < S(range::kMinFocalPx) || baseline_m < S(range::kMinBaselineM) ||
+        baseline_m > S(range::kMaxBaselineM) ||
         focal_px * baseline_m > S(range::kMaxFocalBaselinePxM))
       return Status::kOutOfRange;
     return Status::kOk;

@@ -39,9 +39,13 @@ inline bool inverse_spd3(const Mat3<S>& M, Mat3<S>& out) {
   const S det = a * A + b * B + c * C;
   if (!(a > S(0)) || !(a * d - b * b > S(0)) || !(det > S(0)) || !is_finite(det)) return false;
   const S inv = S(1) / det;
-  out << A * inv, B * inv, C * inv,
-         B * inv, (a * f - c * c) * inv, (b * c - a * e) * inv,
-         C * inv, (b * c - a * e) * inv, (a * d - b * b) * inv;
+  if (!is_finite(inv)) return false;  // det denormal: 1/det overflows (found by fuzzing)
+  Mat3<S> r;
+  r << A * inv, B * inv, C * inv,
+       B * inv, (a * f - c * c) * inv, (b * c - a * e) * inv,
+       C * inv, (b * c - a * e) * inv, (a * d - b * b) * inv;
+  if (!all_finite(r)) return false;
+  out = r;
   return true;
 }
 

@@ -1,0 +1,111 @@
+// Regression tests of the defects the libFuzzer harnesses (tests/fuzz) found, one test each, so
+// that they stay fixed in every build (host, aarch64, ASan + UBSan). docs/robustness.md lists them.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "stereonav/estimation/motion_tracker.hpp"
+#include "stereonav/geometry/stereo_covariance.hpp"
+#include "stereonav/geometry/triangulation.hpp"
+
+using namespace stereonav;
+
+namespace {
+EstimateResult<double> good_increment() {
+  EstimateResult<double> r;
+  r.status = Status::kOk;
+  r.sigma = MotionTracker<double>::increment_from_rate(Vec3<double>(0, 0.07, 0.07), 0.1);
+  r.covariance = Mat6<double>::Identity() * 1e-8;
+  r.centroid_t1_C = Vec3<double>(20, 5, 1);
+  r.centroid_cov = Mat3<double>::Identity() * 1e-4;
+  return r;
+}
+}  // namespace
+
+// Found: f = denorm_min passed validation and x = f B / p underflowed to 0 with status kOk.
+TEST(FuzzRegression, CameraRefusesTinyFocalLengthAndBaseline) {
+  StereoCamera<double> cam{6909.0, 1024.0, 1024.0, 0.3};
+  ASSERT_EQ(cam.validate(), Status::kOk);
+  cam.focal_px = std::numeric_limits<double>::denorm_min();
+  EXPECT_EQ(cam.validate(), Status::kOutOfRange);
+  cam.focal_px = 0.5;
+  EXPECT_EQ(cam.validate(), Status::kOutOfRange);
+  cam.focal_px = 6909.0;
+  cam.baseline_m = 1e-4;
+  EXPECT_EQ(cam.validate(), Status::kOutOfRange);
+  Vec3<double> p(1, 2, 3);
+  EXPECT_EQ(triangulate_parallel(cam, Vec2<double>(1100, 1000), Vec2<double>(1000, 1000), p), Status::kOutOfRange);
+  EXPECT_EQ(p, Vec3<double>(1, 2, 3));
+}
+
+// Found: triangulate_general wrote a non-finite point into its output before reporting failure.
+TEST(FuzzRegression, GeneralTriangulationLeavesOutputUntouchedOnFailure) {
+  PhotoCamera<double> c1, c2;
+  c1.C = c2.C = image_orientation_matrix(0.0, M_PI / 2, 0.0);
+  c1.focal_px = c2.focal_px = 1000.0;
+  c2.centre_m << 0.0, 1e308, 0.0;  // overflows B x R2
+  const Vec3<double> sentinel(7, 8, 9);
+  Vec3<double> p = sentinel;
+  EXPECT_FALSE(ok(triangulate_general(c1, c2, Vec2<double>(10, 5), Vec2<double>(-10, 5), p)));
+  EXPECT_EQ(p, sentinel);
+  c2.centre_m << 0.0, 0.3, 0.0;
+  c1.cx_px = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(triangulate_general(c1, c2, Vec2<double>(10, 5), Vec2<double>(-10, 5), p), Status::kNonFinite);
+  EXPECT_EQ(p, sentinel);
+}
+
+// Found: an increment flagged kOk with a NaN field returned kOk from the tracker, updating nothing.
+TEST(FuzzRegression, TrackerRefusesNonFiniteOkIncrement) {
+  MotionTracker<double> t;
+  ASSERT_EQ(t.configure(TrackerConfig<double>{}), Status::kOk);
+  ASSERT_EQ(t.update(good_increment(), 0.1), Status::kOk);
+  EstimateResult<double> bad = good_increment();
+  bad.centroid_cov(1, 1) = std::numeric_limits<double>::quiet_NaN();
+  const std::uint32_t accepted = t.state().accepted;
+  EXPECT_EQ(t.update(bad, 0.2), Status::kNonFinite);
+  EXPECT_EQ(t.state().accepted, accepted);
+  EXPECT_TRUE(all_finite(t.state().centroid_cov));
+  EXPECT_TRUE(all_finite(t.state().omega_TC_C));
+}
+
+// Found: a frame 1e308 s after the last overflowed the centroid covariance to Inf.
+TEST(FuzzRegression, TrackerRefusesGapLongerThanMaxGapAndKeepsState) {
+  MotionTracker<double> t;
+  ASSERT_EQ(t.configure(TrackerConfig<double>{}), Status::kOk);
+  for (int k = 1; k <= 5; ++k) ASSERT_TRUE(ok(t.update(good_increment(), 0.1 * k)) || t.state().status == Status::kRejected);
+  const TrackerState<double> before = t.state();
+  EXPECT_EQ(t.update(good_increment(), 1e308), Status::kBadTime);
+  EXPECT_EQ(t.update(good_increment(), before.t_s + 10.5), Status::kBadTime);  // default max_gap_s = 10
+  EXPECT_EQ(t.state().frames, before.frames);
+  EXPECT_EQ(t.state().centroid_cov, before.centroid_cov);
+  EXPECT_EQ(t.state().omega_TC_C, before.omega_TC_C);
+  EXPECT_TRUE(ok(t.update(good_increment(), before.t_s + 9.0)) || t.state().status == Status::kRejected);
+  EXPECT_TRUE(all_finite(t.state().centroid_cov));
+}
+
+// Found: finite but huge noise densities passed validation and overflowed the propagation.
+TEST(FuzzRegression, TrackerConfigRefusesHugeNoiseAndGap) {
+  TrackerConfig<double> c;
+  c.omega_noise = std::numeric_limits<double>::max();
+  EXPECT_EQ(c.validate(), Status::kOutOfRange);
+  c = TrackerConfig<double>{};
+  c.initial_velocity_sigma = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(c.validate(), Status::kOutOfRange);
+  c = TrackerConfig<double>{};
+  c.max_gap_s = 1e5;
+  EXPECT_EQ(c.validate(), Status::kBadTime);
+  c.max_gap_s = 0.05;  // shorter than one frame interval
+  EXPECT_EQ(c.validate(), Status::kBadTime);
+}
+
+// Found: a positive but denormal determinant gave an Inf "inverse" of a 3x3 covariance.
+TEST(FuzzRegression, InverseSpd3RefusesDenormalDeterminant) {
+  const Mat3<double> M = Mat3<double>::Identity() * 1e-110;  // det = 1e-330: denormal
+  Mat3<double> out = Mat3<double>::Constant(5.0);
+  EXPECT_FALSE(inverse_spd3(M, out));
+  EXPECT_EQ(out, Mat3<double>::Constant(5.0));
+  Mat3<double> inv;
+  ASSERT_TRUE(inverse_spd3(Mat3<double>(Mat3<double>::Identity() * 4.0), inv));
+  EXPECT_NEAR(inv(0, 0), 0.25, 1e-15);
+}
