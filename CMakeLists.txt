@@ -22,6 +22,7 @@ option(STEREONAV_WARNINGS_AS_ERRORS "Treat warnings as errors" OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(StereonavEigen)
+include(StereonavSanitizers)
 
 if(STEREONAV_BARE_METAL)
   set(STEREONAV_BUILD_TESTS OFF CACHE BOOL "" FORCE)
@@ -42,11 +43,16 @@ if(STEREONAV_BUILD_TESTS)
   add_subdirectory(tests/cpp)
 endif()
 
+if(STEREONAV_BUILD_FUZZ)
+  enable_testing()
+  add_subdirectory(tests/fuzz)
+endif()
+
 if(STEREONAV_BUILD_PYTHON)
   add_subdirectory(bindings)
 endif()
 
 option(STEREONAV_BUILD_BENCH "Instruction-count benchmark drivers (tools/bench)" ON)
-if(STEREONAV_BUILD_BENCH AND NOT STEREONAV_BARE_METAL AND NOT SKBUILD)
+if(STEREONAV_BUILD_BENCH AND NOT STEREONAV_BARE_METAL AND NOT SKBUILD AND NOT STEREONAV_SANITIZE)
   add_subdirectory(tools/bench)
 endif()

@@ -13,7 +13,7 @@ SETUP_STAMP := $(VENV)/.setup-stamp
 PY_STAMP := build/python/.install-stamp
 CORE_SRC := $(shell find flight bindings cmake -type f) CMakeLists.txt pyproject.toml
 
-.PHONY: all run test setup build python test-host test-aarch64 build-m7 test-python clean
+.PHONY: all run test setup build python test-host test-aarch64 build-m7 test-sanitize test-python clean
 
 all: python
 
@@ -33,7 +33,7 @@ $(PY_STAMP): $(SETUP_STAMP) $(CORE_SRC)
 run: python
 	$(VENV)/bin/stereonav run debris-approach --out out/debris-approach
 
-test: test-host test-aarch64 build-m7 test-python
+test: test-host test-aarch64 build-m7 test-sanitize test-python
 
 test-host: $(SETUP_STAMP)
 	$(CMAKE) -S . -B build/host $(GEN) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSTEREONAV_WARNINGS_AS_ERRORS=ON
@@ -50,6 +50,14 @@ build-m7: $(SETUP_STAMP)
 	$(CMAKE) -S . -B build/cortex-m7 $(GEN) -DCMAKE_BUILD_TYPE=MinSizeRel \
 	  -DCMAKE_TOOLCHAIN_FILE=cmake/toolchains/cortex-m7.cmake -DSTEREONAV_WARNINGS_AS_ERRORS=ON
 	$(CMAKE) --build build/cortex-m7 -j $(JOBS)
+
+# The whole C++ suite under ASan + UBSan (Clang), plus the libFuzzer harnesses: the committed
+# corpus replayed and a 60 s seeded fuzzing run over all harnesses (docs/robustness.md).
+test-sanitize: $(SETUP_STAMP)
+	CC=clang CXX=clang++ $(CMAKE) -S . -B build/sanitize $(GEN) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DSTEREONAV_BUILD_FUZZ=ON -DSTEREONAV_FUZZ_SECONDS=60
+	$(CMAKE) --build build/sanitize -j $(JOBS)
+	cd build/sanitize && ../../$(VENV)/bin/ctest --output-on-failure -j $(JOBS)
 
 test-python: python
 	$(PY) -m pytest tests/python -q

@@ -22,7 +22,7 @@ target_compile_options(stereonav_core PRIVATE
   $<$<COMPILE_LANGUAGE:CXX>:-fno-exceptions -fno-rtti>
   # GCC 12 reports false array-bounds/stringop warnings inside Eigen's vectorised fixed-size
   # kernels (NEON on aarch64: a 4-lane load of a Vec3<float> that Eigen never dereferences past).
-  -Wno-array-bounds -Wno-stringop-overflow)
+  -Wno-array-bounds $<$<CXX_COMPILER_ID:GNU>:-Wno-stringop-overflow>)
 if(STEREONAV_WARNINGS_AS_ERRORS)
   target_compile_options(stereonav_core PRIVATE -Werror)
 endif()

@@ -211,23 +211,45 @@ Vec6<S> cholesky6_solve(const Mat6<S>& L, const Vec6<S>& b) {
   return x;
 }
 
+/// Jacobi scaling D = diag(1/sqrt(H_ii)) of a normal matrix, so that D H D has a unit diagonal and
+/// the Cholesky pivot test is relative per variable: rotation [rad] and translation [m] columns
+/// differ by many orders of magnitude, and in float the unscaled pivots fell below rounding (found
+/// by the clang sanitizer build: kDegenerate on a good float pair). False for a non-positive or
+/// non-finite diagonal.
+template <typename S>
+bool jacobi_scale(const Mat6<S>& H, Vec6<S>& d) {
+  for (int i = 0; i < 6; ++i) {
+    if (!(H(i, i) > S(0)) || !is_finite(H(i, i))) return false;
+    d(i) = S(1) / std::sqrt(H(i, i));
+  }
+  return all_finite(d);
+}
+
 /// Solve (H + lambda diag H) delta = -g; false when not positive definite or non-finite.
 template <typename S>
 bool solve6(const Mat6<S>& H, const Vec6<S>& g, S lambda, Vec6<S>& delta) {
   Mat6<S> Hd = H;
   for (int i = 0; i < 6; ++i) Hd(i, i) += lambda * H(i, i);
+  Vec6<S> d;
+  if (!jacobi_scale(Hd, d)) return false;
+  const Mat6<S> Hs = d.asDiagonal() * Hd * d.asDiagonal();
   Mat6<S> L;
-  if (!cholesky6(Hd, L)) return false;
-  delta = -cholesky6_solve(L, g);
+  if (!cholesky6(Hs, L)) return false;
+  delta = -(d.asDiagonal() * cholesky6_solve(L, Vec6<S>(d.asDiagonal() * g)));
   return all_finite(delta);
 }
 
-/// Inverse of a symmetric positive-definite 6x6 matrix through its Cholesky factor.
+/// Inverse of a symmetric positive-definite 6x6 matrix: H^-1 = D (D H D)^-1 D, through the
+/// Cholesky factor of the Jacobi-scaled matrix.
 template <typename S>
 bool inverse6(const Mat6<S>& H, Mat6<S>& inv) {
+  Vec6<S> d;
+  if (!jacobi_scale(H, d)) return false;
+  const Mat6<S> Hs = d.asDiagonal() * H * d.asDiagonal();
   Mat6<S> L;
-  if (!cholesky6(H, L)) return false;
+  if (!cholesky6(Hs, L)) return false;
   for (int j = 0; j < 6; ++j) inv.col(j) = cholesky6_solve(L, Vec6<S>(Vec6<S>::Unit(j)));
+  inv = d.asDiagonal() * inv * d.asDiagonal();
   return all_finite(inv);
 }
 
