@@ -5,6 +5,7 @@ set(STEREONAV_CORE_SOURCES
   src/geometry/triangulation.cpp
   src/estimation/motion_estimator.cpp
   src/estimation/motion_tracker.cpp
+  src/platform/cycles.cpp
 )
 
 add_library(stereonav_core STATIC ${STEREONAV_CORE_SOURCES})
@@ -25,6 +26,12 @@ target_compile_options(stereonav_core PRIVATE
   -Wno-array-bounds -Wno-stringop-overflow)
 if(STEREONAV_WARNINGS_AS_ERRORS)
   target_compile_options(stereonav_core PRIVATE -Werror)
+endif()
+# aarch64 cycle counter: PMCCNTR_EL0 instead of CNTVCT_EL0, for targets whose kernel/firmware
+# grants EL0 access to the PMU (platform/cycles.hpp); off by default (the read traps otherwise).
+option(STEREONAV_AARCH64_PMCCNTR "aarch64: cycles_now() reads PMCCNTR_EL0 (needs PMUSERENR_EL0.EN)" OFF)
+if(STEREONAV_AARCH64_PMCCNTR)
+  target_compile_definitions(stereonav_core PUBLIC STEREONAV_AARCH64_PMCCNTR)
 endif()
 
 if(STEREONAV_BARE_METAL)

@@ -9,6 +9,8 @@
 #include "stereonav/math/krylov.hpp"
 #include "stereonav/math/mrp.hpp"
 #include "stereonav/math/prng.hpp"
+#include "stereonav/platform/cycles.hpp"
+#include "stereonav/platform/stage_profile.hpp"
 
 namespace {
 // Inputs live in volatile storage so the compiler cannot fold the whole computation away.
@@ -20,6 +22,8 @@ stereonav::MotionEstimator<float> g_estimator;
 stereonav::MotionTracker<float> g_tracker;
 stereonav::EstimateResult<float> g_result;
 stereonav::Vec2<float> g_rows[4][8];
+stereonav::platform::StageProfile g_profile;  // DWT CYCCNT per stage
+volatile std::uint32_t g_cycles[3];
 }  // namespace
 
 int main() {
@@ -57,6 +61,10 @@ int main() {
   g_fixed[0] = pq.x;
   // One estimator call on a tiny synthetic pair (8 landmarks translated by 1 cm): links the whole
   // estimation stage (RANSAC, DE, bundle adjustment, tracker) into the bare-metal image.
+  // The cycle counter (DWT CYCCNT) and the per-stage accumulator, as the flight image uses them.
+  const bool have_cycles = platform::cycles_init();
+  const std::uint64_t c0 = platform::cycles_now();
+  g_estimator.set_profile(&g_profile);
   if (ok(g_estimator.configure(cam, EstimatorConfig<float>())) && ok(g_tracker.configure(TrackerConfig<float>()))) {
     for (int i = 0; i < 8; ++i) {
       const float u = 1000.0f + 7.0f * static_cast<float>(i * i % 5), v = 990.0f + 9.0f * static_cast<float>(i % 3);
@@ -66,8 +74,13 @@ int main() {
       g_rows[3][i] = Vec2<float>(u + 0.8f - 25.9f - 0.1f * static_cast<float>(i), v);
     }
     g_estimator.estimate(g_rows[0], g_rows[1], g_rows[2], g_rows[3], 8, g_result);
+    platform::StageTimer t_tracker(&g_profile, platform::Stage::kTracker);
     g_tracker.update(g_result, 0.1f);
+    t_tracker.stop();
     g_out[6] = g_result.sigma(0) + g_tracker.state().omega_TC_C(0);
   }
+  g_cycles[0] = static_cast<std::uint32_t>(platform::cycles_elapsed(c0, platform::cycles_now()));
+  g_cycles[1] = static_cast<std::uint32_t>(g_profile.stats(platform::Stage::kRansac).max);
+  g_cycles[2] = have_cycles ? 1u : 0u;
   return 0;
 }

@@ -539,7 +539,9 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   const std::size_t n = cfg_.sample_size;
   if (count < n) return fail(Status::kTooFewPoints);
 
+  platform::StageTimer t_tri(profile_, platform::Stage::kTriangulation);
   prepare(uvL_t, uvR_t, uvL_t1, uvR_t1, count);
+  t_tri.stop();
   out.num_valid = static_cast<std::uint32_t>(nvalid_);
   if (nvalid_ < n || nvalid_ < cfg_.min_inliers) return fail(Status::kTooFewPoints);
 
@@ -551,6 +553,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   }
   if (prior_sigma) ps = *prior_sigma;
   if (prior_r_c) pr = *prior_r_c;
+  platform::StageTimer t_ransac(profile_, platform::Stage::kRansac);
   const Model prior = make_model(ps, pr);
   compute_weights(prior.A, w_prior_);
 
@@ -602,7 +605,9 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   out.iterations = it;
   out.consensus_inliers = best_inl;
   out.all_inlier_sample_drawn = pure_drawn;
+  t_ransac.stop();
   if (best_inl < cfg_.min_inliers) return fail(Status::kNoConsensus);
+  platform::StageTimer t_refine(profile_, platform::Stage::kRefinement);  // to the end of the call
 
   // Refinement on all inliers (step 3c on the consensus set), re-weighted at the current model
   // and re-classified with those exact weights each round, at most kRefineRounds rounds.

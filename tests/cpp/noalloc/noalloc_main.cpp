@@ -12,6 +12,7 @@
 
 #include "stereonav/estimation/motion_estimator.hpp"
 #include "stereonav/estimation/motion_tracker.hpp"
+#include "stereonav/platform/stage_profile.hpp"
 #include "support/synthetic_pairs.hpp"
 
 extern "C" {
@@ -65,6 +66,7 @@ static MotionTracker<double> g_tracker;
 static EstimateResult<float> g_res_f;
 static bench::PairData g_pair;
 static Vec2<float> g_pf[4][bench::PairData::kMax];
+static platform::StageProfile g_profile;  // stage timing on (platform/stage_profile.hpp)
 
 int main() {
   // Initialisation (allowed to allocate, though nothing here does).
@@ -84,6 +86,9 @@ int main() {
       !ok(g_fast_f.configure(camf, EstimatorConfig<float>())) || !ok(g_tracker.configure(TrackerConfig<double>())))
     return 2;
   Prng rng(2026);
+  (void)platform::cycles_init();
+  g_fast.set_profile(&g_profile);
+  g_paper.set_profile(&g_profile);
 
   // The hooks are live: a deliberate allocation is counted (else this test could not fail).
   g_counting = true;
@@ -109,7 +114,10 @@ int main() {
     const bool have = g_tracker.predict_increment(ps, pr);
     good += ok(g_fast.estimate(g_pair.l0, g_pair.r0, g_pair.l1, g_pair.r1, g_pair.n, g_res, have ? &ps : nullptr,
                                have ? &pr : nullptr));
-    g_tracker.update(g_res, 0.1 * (k + 1));
+    {
+      platform::StageTimer t(&g_profile, platform::Stage::kTracker);
+      g_tracker.update(g_res, 0.1 * (k + 1));
+    }
     if (k % 20 == 0) g_paper.estimate(g_pair.l0, g_pair.r0, g_pair.l1, g_pair.r1, g_pair.n, g_res);
     for (std::size_t i = 0; i < g_pair.n; ++i) {
       g_pf[0][i] = g_pair.l0[i].cast<float>();

@@ -14,6 +14,7 @@
 #include "stereonav/estimation/differential_evolution.hpp"
 #include "stereonav/geometry/stereo_camera.hpp"
 #include "stereonav/math/prng.hpp"
+#include "stereonav/platform/stage_profile.hpp"
 
 namespace stereonav {
 
@@ -100,6 +101,9 @@ class MotionEstimator {
     return true;
   }
   bool configured() const { return configured_; }
+  /// Time the triangulation, RANSAC and refinement stages of every estimate() into `profile`
+  /// (cycle counter, platform/stage_profile.hpp); null (the default) turns the timing off.
+  void set_profile(platform::StageProfile* profile) { profile_ = profile; }
 
  private:
   struct Model {
@@ -131,6 +135,7 @@ class MotionEstimator {
   Vec3<S> prior_sigma_ = Vec3<S>::Zero();
   Vec3<S> prior_r_c_ = Vec3<S>::Zero();
   Prng rng_;
+  platform::StageProfile* profile_ = nullptr;  //!< not owned; optional stage timing
 
   // Per-call scratch, sized by the capacities.
   std::size_t nvalid_ = 0;
