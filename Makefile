@@ -13,7 +13,7 @@ SETUP_STAMP := $(VENV)/.setup-stamp
 PY_STAMP := build/python/.install-stamp
 CORE_SRC := $(shell find flight bindings cmake -type f) CMakeLists.txt pyproject.toml
 
-.PHONY: all run test setup build python test-host test-aarch64 build-m7 test-python clean
+.PHONY: all run test setup build python test-host test-aarch64 build-m7 test-python clean profile
 
 all: python
 
@@ -53,6 +53,11 @@ build-m7: $(SETUP_STAMP)
 
 test-python: python
 	$(PY) -m pytest tests/python -q
+
+# The profile table (docs/profile.md): callgrind on the host, the qemu plugin on aarch64, M7 size
+# and stack; builds its own Release trees under build/profile-*. Not part of `make test`.
+profile: $(SETUP_STAMP)
+	$(PY) tools/profile/profile.py
 
 clean:
 	rm -rf build out

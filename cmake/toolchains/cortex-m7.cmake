@@ -8,9 +8,12 @@ set(CMAKE_TRY_COMPILE_TARGET_TYPE STATIC_LIBRARY)
 set(STEREONAV_BARE_METAL ON CACHE BOOL "" FORCE)
 
 set(_m7 "-mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard")
-set(CMAKE_C_FLAGS_INIT "${_m7} -ffunction-sections -fdata-sections -fstack-usage")
+# -fstack-usage writes each function's frame (.su), -fcallgraph-info=su the call graph with those
+# frames (.ci): tools/profile/profile.py sums them along the deepest call path (worst stack depth).
+set(_m7_stack "-fstack-usage -fcallgraph-info=su")
+set(CMAKE_C_FLAGS_INIT "${_m7} -ffunction-sections -fdata-sections ${_m7_stack}")
 set(CMAKE_CXX_FLAGS_INIT
-    "${_m7} -ffunction-sections -fdata-sections -fstack-usage -fno-exceptions -fno-rtti -fno-threadsafe-statics")
+    "${_m7} -ffunction-sections -fdata-sections ${_m7_stack} -fno-exceptions -fno-rtti -fno-threadsafe-statics")
 set(CMAKE_EXE_LINKER_FLAGS_INIT "${_m7} --specs=nano.specs --specs=nosys.specs -Wl,--gc-sections")
 set(CMAKE_FIND_ROOT_PATH_MODE_PROGRAM NEVER)
 set(CMAKE_FIND_ROOT_PATH_MODE_LIBRARY ONLY)

@@ -2,3 +2,9 @@
 add_executable(stereonav_bench_estimator estimator_instructions.cpp)
 target_include_directories(stereonav_bench_estimator PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
 target_link_libraries(stereonav_bench_estimator PRIVATE stereonav_core)
+
+# Stage driver of the profile tool (tools/profile/profile.py: callgrind on the host, the qemu
+# instruction-count plugin on aarch64).
+add_executable(stereonav_profile_stages ${PROJECT_SOURCE_DIR}/tools/profile/stage_instructions.cpp)
+target_include_directories(stereonav_profile_stages PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
+target_link_libraries(stereonav_profile_stages PRIVATE stereonav_core)
