@@ -3,7 +3,7 @@
 
 One command (also `make profile`):
 
-    .venv/bin/python tools/profile/profile.py            # ~10 min on 2 shared cores
+    .venv/bin/python tools/profile/profile.py            # ~5 min on 2 shared cores, plus the builds
 
 builds what it needs (a Release build of the stage driver for the host and for aarch64, the
 qemu instruction-count plugin with the host C compiler, the Cortex-M7 build), then for each
@@ -73,7 +73,7 @@ STAGES = [
 ]
 METHODS = ["fast", "paper"]
 # Issue 3's goals, callgrind instructions per frame pair (60 landmarks, w = 0.75).
-GOALS = {("estimate", "fast"): 100_000, ("estimate", "paper"): 4_000_000}
+GOALS = {("estimate", "fast"): (100_000, "100 k"), ("estimate", "paper"): (4_000_000, "4 M")}
 
 
 def log(msg: str) -> None:
@@ -103,20 +103,25 @@ def ninja_args() -> list[str]:
     return ["-G", "Ninja"] if shutil.which("ninja") else []
 
 
+def rel(p: Path) -> str:
+    p = Path(p).resolve()
+    return str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else str(p)
+
+
 def build(build_dir: Path, targets: list[str], extra: list[str], jobs: int) -> None:
     """Configure (once) and build `targets` in build_dir."""
     if not (build_dir / "CMakeCache.txt").exists():
-        log(f"profile: configuring {build_dir.relative_to(ROOT)}")
+        log(f"profile: configuring {rel(build_dir)}")
         run([cmake_exe(), "-S", str(ROOT), "-B", str(build_dir), *ninja_args(), *extra])
-    log(f"profile: building {' '.join(targets)} in {build_dir.relative_to(ROOT)}")
+    log(f"profile: building {' '.join(targets)} in {rel(build_dir)}")
     subprocess.run([cmake_exe(), "--build", str(build_dir), "-j", str(jobs), "--target", *targets], check=True,
                    stdout=subprocess.DEVNULL)
 
 
 def build_drivers(args) -> tuple[Path, Path]:
     common = ["-DCMAKE_BUILD_TYPE=Release", "-DSTEREONAV_BUILD_TESTS=OFF"]
-    host = Path(args.host_build)
-    a64 = Path(args.aarch64_build)
+    host = Path(args.host_build).resolve()
+    a64 = Path(args.aarch64_build).resolve()
     build(host, [DRIVER], common, args.jobs)
     build(a64, [DRIVER], common + [f"-DCMAKE_TOOLCHAIN_FILE={ROOT}/cmake/toolchains/aarch64-linux-gnu.cmake"],
           args.jobs)
@@ -202,7 +207,7 @@ def measure(args, host_drv: Path, a64_drv: Path, plugin: Path, stages, methods, 
 # ---- Cortex-M7: size and stack -----------------------------------------------------------------
 
 def m7_build(args) -> Path:
-    d = Path(args.m7_build)
+    d = Path(args.m7_build).resolve()
     build(d, ["stereonav_m7_link_test"],
           ["-DCMAKE_BUILD_TYPE=MinSizeRel", f"-DCMAKE_TOOLCHAIN_FILE={ROOT}/cmake/toolchains/cortex-m7.cmake"],
           args.jobs)
@@ -312,7 +317,14 @@ def m7_report(args) -> dict:
             stacks[s.name] = m7_stack_for(s.m7_entry, frames, labels, edges)
     stacks["(image)"] = m7_stack_for(r"^main$", frames, labels, edges)
     largest = max(frames.items(), key=lambda kv: kv[1][0])
-    return {"sizes": sizes, "stacks": stacks, "largest_frame": (labels.get(largest[0], largest[0]), largest[1][0])}
+    return {"sizes": sizes, "stacks": stacks, "largest_frame": (short_name(labels.get(largest[0], largest[0])),
+                                                               largest[1][0])}
+
+
+def short_name(label: str) -> str:
+    """'R ns::C<S>::f(args) [with S = float]' -> 'ns::C<S>::f [with S = float]'."""
+    m = re.match(r"(?:.*\s)?([\w:<>,~ ]+?)\(.*\)\s*(?:const)?\s*(\[with [^\]]*\])?$", label)
+    return f"{m.group(1)} {m.group(2) or ''}".strip() if m else label
 
 
 # ---- the table ---------------------------------------------------------------------------------
@@ -333,7 +345,8 @@ def versions() -> dict:
             return "?"
     try:
         commit = run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"]).stdout.strip()
-        dirty = run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"]).stdout.strip()
+        dirty = run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no", "--", ".",
+                     ":!docs/profile.md"]).stdout.strip()
         commit += " (+ uncommitted changes)" if dirty else ""
     except (OSError, subprocess.CalledProcessError):
         commit = "?"
@@ -346,7 +359,7 @@ def write_markdown(path: Path, rows: list[dict], m7: dict, args, ranges: list[fl
     by = {(r["stage"], r["method"], r["range_m"]): r for r in rows}
     rng_h = [f"{r:g} m" for r in ranges]
     head = (["stage", "method"] + [f"x86-64 {h}" for h in rng_h] + [f"aarch64 {h}" for h in rng_h]
-            + ["aarch64 / x86-64", "goal (issue 3)", "M7 text / data / bss (B)", "M7 worst stack (B)"])
+            + [f"aarch64 / x86-64 ({' / '.join(rng_h)})", "goal (issue 3, x86-64)", "M7 text / data / bss (B)", "M7 worst stack (B)"])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     sizes, stacks = m7["sizes"], m7["stacks"]
     for s in STAGES:
@@ -364,8 +377,8 @@ def write_markdown(path: Path, rows: list[dict], m7: dict, args, ranges: list[fl
                 if goal is None:
                     cells.append("—")
                 else:
-                    met = all(r["host_per_pair"] <= goal for r in rs)
-                    cells.append(f"≤ {fmt_count(goal)}: {'met' if met else 'not met'}")
+                    met = all(r["host_per_pair"] <= goal[0] for r in rs)
+                    cells.append(f"≤ {goal[1]}: {'met' if met else 'not met'}")
             if mi == 0 and s.m7_object and s.m7_object in sizes:
                 t, d, b = sizes[s.m7_object]
                 cells.append(f"{t} / {d} / {b} (`{s.m7_object}`)")
@@ -384,6 +397,16 @@ def write_markdown(path: Path, rows: list[dict], m7: dict, args, ranges: list[fl
         lines.append("| " + " | ".join([f"**{label}**", "—"] + ["—"] * (n_cols - 2)
                                        + [f"{t} / {d} / {b}", f"{st[0]}" if st else "—"]) + " |")
     v = versions()
+    gaps = []
+    for method in METHODS:
+        for r_m in ranges:
+            parts = [by.get((n, method, r_m)) for n in ("triangulation", "ransac", "refinement", "estimate")]
+            if all(x and x["built"] for x in parts):
+                for arch in ("host", "aarch64"):
+                    whole = parts[3][f"{arch}_total"]
+                    gaps.append(abs(whole - sum(x[f"{arch}_total"] for x in parts[:3])) / whole)
+    closure = (f"The three estimator stages add up to the whole call within {100 * max(gaps):.2f} % (the rest is "
+               "the input checks and the timers)." if gaps else "")
     pairs_note = f"{args.pairs_fast} pairs (fast), {args.pairs_paper} pairs (paper)"
     text = f"""# Profile of the flight pipeline
 
@@ -418,8 +441,9 @@ How to read it:
   `CALLGRIND_TOGGLE_COLLECT`, run with `--collect-atstart=no`); **aarch64** counts are guest
   instructions executed between the entries of the same marker functions, counted per
   translation block by the plugin. Both are exact and repeat to the instruction; the two ISAs
-  differ (AArch64 NEON has 2 double lanes, x86-64 SSE2 as well; AArch64 has fused multiply-add
-  and fewer moves), so the ratio column is the cross-ISA factor, not a speed ratio.
+  differ (AArch64 has three-operand instructions and fuses a·b + c into one FMADD at `-O3`;
+  baseline x86-64 SSE2 has neither), so the ratio column is the cross-ISA instruction factor, not
+  a speed ratio. {closure}
 * **goal**: issue 3's bounds on callgrind instructions per pair (fast ≤ 100 k, paper ≤ 4 M).
 * **M7** (arm-none-eabi-gcc, `-Os`, float): text / data / bss of the core object that implements
   the stage (`arm-none-eabi-size`); RANSAC, refinement and the whole call share
@@ -463,8 +487,8 @@ def main(argv=None) -> int:
     p.add_argument("--ranges", type=float, nargs="+", default=[20.0, 80.0], help="ranges [m] (default 20 80)")
     p.add_argument("--landmarks", type=int, default=60)
     p.add_argument("--w", type=float, default=0.75, help="inlier ratio")
-    p.add_argument("--pairs-fast", type=int, default=40)
-    p.add_argument("--pairs-paper", type=int, default=8)
+    p.add_argument("--pairs-fast", type=int, default=100)
+    p.add_argument("--pairs-paper", type=int, default=20)
     p.add_argument("--out", default=str(ROOT / "docs" / "profile.md"))
     p.add_argument("--json", help="also write the raw counts (JSON lines) here")
     p.add_argument("--jobs", type=int, default=2)
@@ -489,7 +513,7 @@ def main(argv=None) -> int:
     if args.json:
         Path(args.json).write_text("".join(json.dumps(r) + "\n" for r in rows))
     write_markdown(Path(args.out), rows, m7, args, args.ranges)
-    log(f"profile: wrote {Path(args.out).relative_to(ROOT) if Path(args.out).is_relative_to(ROOT) else args.out}")
+    log(f"profile: wrote {rel(Path(args.out))}")
     return 0
 
 
