@@ -3,6 +3,7 @@ length exactly, the stage driver's markers bracket each stage once per pair, hos
 aarch64 (plugin) counts of the same stage agree to an order of magnitude, and the M7 stack-depth
 sum follows the deepest path. The full table (docs/profile.md, `make profile`) is not run here."""
 import importlib.util
+import json
 import re
 import shutil
 import subprocess
@@ -92,7 +93,7 @@ def test_stage_counts_host_and_aarch64_agree_in_magnitude():
     if host and a64:
         cmd += ["--host-driver", host, "--aarch64-driver", a64]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True, timeout=900).stdout
-    rows = {r["stage"]: r for r in __import__("json").loads(out.splitlines()[-1])}
+    rows = {r["stage"]: r for r in json.loads(out.splitlines()[-1])}
     for stage, r in rows.items():
         assert r["regions"] == r["pairs"] == 3, r                 # one marked region per pair
         ratio = r["aarch64_total"] / r["host_total"]
