@@ -5,6 +5,10 @@ set(STEREONAV_CORE_SOURCES
   src/geometry/triangulation.cpp
   src/estimation/motion_estimator.cpp
   src/estimation/motion_tracker.cpp
+  # Packet link and the flight pipeline (issue 9): allocation-free, part of the core.
+  src/io/crc16.cpp
+  src/io/space_packet.cpp
+  src/app/pipeline.cpp
 )
 
 add_library(stereonav_core STATIC ${STEREONAV_CORE_SOURCES})
@@ -41,4 +45,16 @@ if(STEREONAV_BARE_METAL)
     COMMAND ${CMAKE_COMMAND} -E echo "== Cortex-M7 size report: link-test image =="
     COMMAND ${STEREONAV_SIZE} $<TARGET_FILE:stereonav_m7_link_test>
     VERBATIM)
+endif()
+
+# stereonav-fsw (issue 9): the flight executable, hosted only (POSIX stdin/stdout or a tty).
+# Built at build/<host|aarch64>/flight/stereonav-fsw; the HIL driver finds it there.
+if(STEREONAV_BUILD_APP AND NOT STEREONAV_BARE_METAL)
+  add_executable(stereonav-fsw app/stereonav_fsw.cpp)
+  target_link_libraries(stereonav-fsw PRIVATE stereonav_core)
+  target_compile_options(stereonav-fsw PRIVATE -Wall -Wextra -Wshadow -Wconversion -Wno-sign-conversion
+                         -fno-exceptions -fno-rtti)
+  if(STEREONAV_WARNINGS_AS_ERRORS)
+    target_compile_options(stereonav-fsw PRIVATE -Werror)
+  endif()
 endif()

@@ -16,6 +16,8 @@ add_executable(stereonav_tests
   test_differential_evolution.cpp
   test_motion_estimator.cpp
   test_motion_tracker.cpp
+  test_packets.cpp   # issue 9: packet codec and framer
+  test_pipeline.cpp  # issue 9: the stereonav-fsw pipeline
 )
 target_include_directories(stereonav_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stereonav_tests PRIVATE stereonav_core gtest gtest_main)

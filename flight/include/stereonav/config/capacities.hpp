@@ -32,5 +32,13 @@ constexpr std::size_t kMaxMarkers = 64;
 /// Bounded iterations of scalar root finders (Kepler-type Newton loops).
 constexpr std::size_t kMaxNewtonIterations = 32;
 
+// ---- Packet link: io/ and app/ (the stereonav-fsw pipeline, issue 9) ----
+/// Largest space packet accepted or sent [bytes], primary header and CRC included: a FRAME of
+/// kMaxLandmarks rows is 6 + 16 + 64 * 256 + 2 = 16408 bytes (io/packet_defs.hpp checks it).
+constexpr std::size_t kMaxPacketBytes = 16408;
+/// Receive buffer of the stream framer [bytes]: two packets with their sync markers, so a
+/// packet cut short by the next one can be rescanned for it.
+constexpr std::size_t kFramerBufferBytes = 2 * (kMaxPacketBytes + 4);
+
 }  // namespace cap
 }  // namespace stereonav

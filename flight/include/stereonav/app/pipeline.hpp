@@ -1,0 +1,120 @@
+// The flight pipeline behind stereonav-fsw: telecommands and measurement frames in, telemetry
+// out, as CCSDS space packets on a byte stream (docs/packets.md). One object holds every
+// component and buffer (construct it once, in static storage on the target); it allocates
+// nothing, throws nothing and has no global state. The same object runs inside stereonav-fsw
+// (host, aarch64) and inside the Python binding (stereonav.flight.Pipeline), so the HIL driver
+// exercises one code path three ways.
+//
+// Components are member slots selected by the mode telecommand:
+//   Mode::kStereoMotion  estimator_ + tracker_ (paper 000)                 implemented
+//   Mode::kFilter        RelativeNavFilter (paper 002), flight/filter/     reserved: kModeUnavailable
+//   Mode::kMonoPose      monocular pose (paper 001), flight/estimation/    reserved: kModeUnavailable
+// Adding one: a member here, a case in Pipeline::run_frame and in Pipeline::tc_set_mode.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "stereonav/app/stage_cycles.hpp"
+#include "stereonav/config/capacities.hpp"
+#include "stereonav/core/status.hpp"
+#include "stereonav/core/types.hpp"
+#include "stereonav/estimation/motion_estimator.hpp"
+#include "stereonav/estimation/motion_tracker.hpp"
+#include "stereonav/geometry/stereo_camera.hpp"
+#include "stereonav/io/packet_defs.hpp"
+#include "stereonav/io/space_packet.hpp"
+
+namespace stereonav {
+
+/// Where telemetry goes: called once per packet with its bytes (sync marker first).
+using TmWriter = void (*)(void* ctx, const std::uint8_t* bytes, std::size_t n);
+
+/// The counters of the HOUSEKEEPING packet.
+struct PipelineCounters {
+  std::uint32_t frames_received = 0;   //!< well-formed FRAME packets
+  std::uint32_t frames_ok = 0;         //!< frames whose estimate had status kOk
+  std::uint32_t packets_accepted = 0;  //!< well-formed telecommands of a known APID
+  std::uint32_t packets_rejected = 0;  //!< refused by the framer or the dispatcher (one event each)
+  std::uint32_t bytes_discarded = 0;   //!< garbage bytes outside packets
+  std::uint32_t events_emitted = 0;
+  std::uint32_t tc_sequence_gaps = 0;  //!< per-APID sequence counts that did not follow on
+  std::uint16_t last_tc_seq = io::kNoSeq;
+  std::uint16_t last_tc_apid = io::kNoApid;
+};
+
+template <typename S>
+class Pipeline {
+ public:
+  Pipeline() = default;
+  Pipeline(const Pipeline&) = delete;
+  Pipeline& operator=(const Pipeline&) = delete;
+
+  /// Set the telemetry sink and the cycle clock (nullptr: every count is 0).
+  void attach(TmWriter writer, void* ctx, CycleClock clock);
+  /// Emit the BOOT event (call once, after attach).
+  void start();
+  /// Feed received bytes (any split of the stream gives the same telemetry).
+  void receive(const std::uint8_t* data, std::size_t n);
+  /// The stream ended: resolve what is buffered (truncated packet, trailing garbage).
+  void end_of_stream();
+
+  io::Mode mode() const { return mode_; }
+  bool configured() const { return configured_; }
+  const PipelineCounters& counters() const { return counters_; }
+  const StageCycles& cycles() const { return cycles_; }
+  const TrackerState<S>& tracker_state() const { return tracker_.state(); }
+  const EstimateResult<S>& last_result() const { return result_; }
+
+ private:
+  void drain(bool end_of_stream);
+  void on_item(const io::FramerItem& item, std::uint64_t t0);
+  void dispatch(const io::PrimaryHeader& h, const std::uint8_t* payload, std::size_t n, std::uint64_t t0);
+  void note_sequence(const io::PrimaryHeader& h, std::size_t slot);
+  void tc_configure(const io::PrimaryHeader& h, const std::uint8_t* p);
+  void tc_reset(const io::PrimaryHeader& h);
+  void tc_set_mode(const io::PrimaryHeader& h, const std::uint8_t* p);
+  void run_frame(const io::PrimaryHeader& h, const std::uint8_t* p, std::size_t n, std::uint64_t t0);
+  void run_stereo_motion(const std::uint8_t* p, std::size_t count, std::uint64_t t0);
+  void emit_housekeeping();
+  void emit_cycles();
+  void emit_event(io::EventCode code, io::Severity sev, Status status, std::uint16_t apid, std::uint16_t seq,
+                  std::uint32_t detail);
+  /// Encode one TM packet into tx_ (next sequence count of its APID); false if it did not fit.
+  bool encode_tm(io::TmApid apid, const std::uint8_t* payload, std::size_t n);
+  void write_tx();
+
+  TmWriter writer_ = nullptr;
+  void* writer_ctx_ = nullptr;
+  StageCycles cycles_;
+
+  // Configuration and mode.
+  io::Mode mode_ = io::Mode::kStereoMotion;
+  bool configured_ = false;
+  bool tracker_prior_ = true;
+  std::uint16_t hk_period_frames_ = 0;
+  StereoCamera<S> cam_;
+
+  // Component slots (see the file comment).
+  MotionEstimator<S> estimator_;
+  MotionTracker<S> tracker_;
+  EstimateResult<S> result_;
+  Status last_estimate_status_ = Status::kNotInitialised;
+  Status last_tracker_status_ = Status::kNotInitialised;
+
+  // Link state.
+  io::PacketFramer framer_;
+  PipelineCounters counters_;
+  std::uint16_t tm_seq_[4] = {0, 0, 0, 0};  //!< next sequence count per TM APID
+  static constexpr std::size_t kTcSlots = 5;
+  std::uint16_t tc_seq_[kTcSlots] = {};
+  bool tc_seen_[kTcSlots] = {};
+
+  // Buffers.
+  Vec2<S> rows_[4][cap::kMaxLandmarks];  //!< uvL_t, uvR_t, uvL_t1, uvR_t1 of the current frame
+  std::uint8_t payload_[io::kEstimatePayload] = {};
+  std::uint8_t tx_[io::kAsmBytes + io::packet_bytes(io::kEstimatePayload)] = {};
+  std::size_t tx_len_ = 0;
+};
+
+}  // namespace stereonav
