@@ -13,7 +13,7 @@ SETUP_STAMP := $(VENV)/.setup-stamp
 PY_STAMP := build/python/.install-stamp
 CORE_SRC := $(shell find flight bindings cmake -type f) CMakeLists.txt pyproject.toml
 
-.PHONY: all run test setup build python test-host test-aarch64 build-m7 test-python clean
+.PHONY: all run test setup build python test-host test-aarch64 build-m7 test-python clean fsw fsw-aarch64
 
 all: python
 
@@ -51,8 +51,20 @@ build-m7: $(SETUP_STAMP)
 	  -DCMAKE_TOOLCHAIN_FILE=cmake/toolchains/cortex-m7.cmake -DSTEREONAV_WARNINGS_AS_ERRORS=ON
 	$(CMAKE) --build build/cortex-m7 -j $(JOBS)
 
-test-python: python
+# The HIL tests (tests/python/test_hil.py) drive the host and the aarch64 stereonav-fsw: both are
+# built before pytest runs (a no-op after test-host and test-aarch64, which build everything).
+test-python: python fsw fsw-aarch64
 	$(PY) -m pytest tests/python -q
+
+# ---- stereonav-fsw alone (issue 9): build/host/flight/stereonav-fsw, build/aarch64/flight/stereonav-fsw ----
+fsw: $(SETUP_STAMP)
+	$(CMAKE) -S . -B build/host $(GEN) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSTEREONAV_WARNINGS_AS_ERRORS=ON
+	$(CMAKE) --build build/host -j $(JOBS) --target stereonav-fsw
+
+fsw-aarch64: $(SETUP_STAMP)
+	$(CMAKE) -S . -B build/aarch64 $(GEN) -DCMAKE_BUILD_TYPE=Release \
+	  -DCMAKE_TOOLCHAIN_FILE=cmake/toolchains/aarch64-linux-gnu.cmake -DSTEREONAV_WARNINGS_AS_ERRORS=ON
+	$(CMAKE) --build build/aarch64 -j $(JOBS) --target stereonav-fsw
 
 clean:
 	rm -rf build out

@@ -93,6 +93,7 @@ void bind_math(py::module_& m);
 void bind_geometry(py::module_& m);
 void bind_estimation(py::module_& m);
 void bind_tracker(py::module_& m);
+void bind_app(py::module_& m);  // issue 9: Pipeline, crc16_ccitt, packet_constants
 
 }  // namespace py_bind
 }  // namespace stereonav

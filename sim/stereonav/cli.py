@@ -92,6 +92,24 @@ def _cmd_accuracy(args: argparse.Namespace) -> int:
     return accuracy_main(args.out, args.pairs, args.workers, tuple(args.methods.split(",")), args.tracker)
 
 
+def _cmd_hil(args: argparse.Namespace) -> int:
+    # HIL driver (issue 9): docs/hil.md.
+    from stereonav.hil import TargetUnavailable, run_hil
+
+    try:
+        s = run_hil(args.target, args.scenario, args.frames, args.out, link=args.link, fsw=args.fsw, seed=args.seed,
+                    method=args.method, hk_period_frames=args.hk_period, timeout_s=args.timeout)
+    except TargetUnavailable as exc:
+        print(f"stereonav hil: {exc}", file=sys.stderr)
+        return 2
+    print(f"stereonav hil: {s['target']} ({s['link']}): {s['estimates']} estimates of {s['pairs_sent']} pairs, "
+          f"events {s['events']}, exit code {s['exit_code']}, {s['wall_s']:.2f} s")
+    print(f"  rotation error median {s['rot_err_deg'].get('median', float('nan')):.4f} deg, r_c error median "
+          f"{s['rc_err_m'].get('median', float('nan')):.4f} m; estimates sha256 {s['estimates_sha256'][:16]}")
+    print(f"  wrote {args.out}/tm.bin, telemetry.jsonl, estimates.csv, summary.json")
+    return 0 if s["exit_code"] == 0 and s["decode_errors"] == 0 else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="stereonav", description="stereonav: stereo motion determination of an "
                                 "uncooperative target - simulation, Monte Carlo, reports.")
@@ -145,6 +163,25 @@ def build_parser() -> argparse.ArgumentParser:
                    "check of the paper's third recommendation (0 = skip; default: 2)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_cmd_ransac_table)
+    # ---- hil (issue 9) ----
+    h = sub.add_parser("hil", help="run a scenario through the flight pipeline over its CCSDS packet link "
+                       "(in process, host stereonav-fsw, aarch64 stereonav-fsw under qemu)",
+                       description="Send the scenario's telecommands (CONFIGURE, one FRAME per frame pair, a final "
+                       "REQUEST_HK) to the target and write DIR/tm.bin (raw telemetry), telemetry.jsonl, "
+                       "estimates.csv and summary.json. docs/hil.md, docs/packets.md.")
+    h.add_argument("--target", choices=("inproc", "host", "aarch64"), default="inproc")
+    h.add_argument("--scenario", default="debris-approach", help="stereo preset name (default debris-approach)")
+    h.add_argument("--frames", type=int, default=50, help="frames of the scenario (default 50)")
+    h.add_argument("--out", default="out/hil", help="output directory (default out/hil)")
+    h.add_argument("--link", choices=("pipe", "pty"), default="pipe", help="host/aarch64: stdin/stdout pipe or a pty "
+                   "(--device) (default pipe)")
+    h.add_argument("--fsw", default=None, metavar="PATH", help="stereonav-fsw to run (default $STEREONAV_FSW or "
+                   "build/host/flight/stereonav-fsw; aarch64: $STEREONAV_FSW_AARCH64 or build/aarch64/flight/...)")
+    h.add_argument("--seed", type=int, default=None, help="trial seed (default: preset montecarlo.seed)")
+    h.add_argument("--method", choices=("fast", "paper"), default=None, help="estimator method (default: preset)")
+    h.add_argument("--hk-period", type=int, default=0, help="HOUSEKEEPING + CYCLES every N frames (0 = only at the end)")
+    h.add_argument("--timeout", type=float, default=300.0, help="seconds to wait for the target (default 300)")
+    h.set_defaults(func=_cmd_hil)
     return p
 
 

@@ -1,0 +1,16 @@
+"""HIL-style driver of the flight pipeline over its CCSDS packet link (docs/hil.md, docs/packets.md).
+
+The same scenario runs (a) in process through ``stereonav.flight.Pipeline``, (b) through the host
+``stereonav-fsw`` over a pipe or a pty, (c) through the aarch64 ``stereonav-fsw`` under qemu.
+Telecommands are built with the ``spacepackets`` library.
+"""
+from .driver import TARGETS, estimate_digest, run_hil, run_target
+from .packets import (ASM, EVENTS, MODES, TC_APID, TM_APID, FswConfig, TcEncoder, Tm, TmDecoder, crc16_ccitt,
+                      decode_stream, frame_payload, select, space_packet)
+from .scenario import Scenario, load_scenario, telecommands
+from .targets import TargetUnavailable, find_fsw, fsw_command, run_inproc, run_pipe, run_pty
+
+__all__ = ["TARGETS", "estimate_digest", "run_hil", "run_target", "ASM", "EVENTS", "MODES", "TC_APID", "TM_APID",
+           "FswConfig", "TcEncoder", "Tm", "TmDecoder", "crc16_ccitt", "decode_stream", "frame_payload", "select",
+           "space_packet", "Scenario", "load_scenario", "telecommands", "TargetUnavailable", "find_fsw",
+           "fsw_command", "run_inproc", "run_pipe", "run_pty"]

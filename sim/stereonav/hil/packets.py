@@ -1,0 +1,269 @@
+"""The stereonav-fsw packet link on the Python side (format: docs/packets.md).
+
+Telecommands are built with the ``spacepackets`` library (``SpacePacketHeader`` / ``SpacePacket``)
+and its CRC (CRC-16/CCITT-FALSE, ``fastcrc.crc16.ibm_3740``, the function spacepackets' PUS
+packets use); telemetry headers are read back with ``SpacePacketHeader.unpack``. Only the
+payloads, plain big-endian ``struct`` layouts, are written here. On the byte stream every packet
+follows the 4-byte attached sync marker :data:`ASM`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import struct
+from typing import Iterable
+
+import numpy as np
+from fastcrc import crc16  # spacepackets' own CRC dependency (CRC-16/IBM-3740 = CCITT-FALSE)
+from spacepackets.ccsds.spacepacket import PacketType, SequenceFlags, SpacePacket, SpacePacketHeader
+
+ASM = bytes([0x1A, 0xCF, 0xFC, 0x1D])
+HEADER_BYTES = 6
+CRC_BYTES = 2
+MAX_PACKET_BYTES = 16408
+SEQ_MODULO = 16384
+
+TC_APID = {"CONFIGURE": 0x010, "RESET": 0x011, "SET_MODE": 0x012, "REQUEST_HK": 0x013, "FRAME": 0x020}
+TM_APID = {"ESTIMATE": 0x100, "EVENT": 0x101, "CYCLES": 0x102, "HOUSEKEEPING": 0x103}
+TM_NAME = {v: k for k, v in TM_APID.items()}
+MODES = {"STEREO_MOTION": 1, "FILTER": 2, "MONO_POSE": 3}
+EVENTS = {"BOOT": 1, "CONFIGURED": 2, "CONFIG_REJECTED": 3, "RESET_DONE": 4, "MODE_CHANGED": 5,
+          "MODE_UNAVAILABLE": 6, "NOT_CONFIGURED": 7, "FRAME_REJECTED": 8, "BAD_PARAMETER": 9, "GARBAGE": 10,
+          "BAD_CRC": 11, "BAD_LENGTH": 12, "UNKNOWN_APID": 13, "TRUNCATED": 14, "BAD_HEADER": 15}
+EVENT_NAME = {v: k for k, v in EVENTS.items()}
+STAGES = ("decode", "estimate", "track", "encode", "frame")
+
+_CONFIGURE = struct.Struct(">ddddBBBBIIIIIdddddQddHH")  # 124 bytes
+_FRAME_HEADER = struct.Struct(">IdHH")                  # 16 bytes, then 64 per landmark
+_EVENT = struct.Struct(">HBBHHI")                       # 12
+_HK = struct.Struct(">BBBBIIIIIIIHH")                   # 36
+_CYCLES_HEAD = struct.Struct(">BBH")
+_CYCLES_STAGE = struct.Struct(">QQQQ")
+_EST_HEAD = struct.Struct(">IdBBBBIIId")                # 36, then 67 f64
+assert _CONFIGURE.size == 124 and _EVENT.size == 12 and _HK.size == 36 and _EST_HEAD.size == 36
+
+
+def crc16_ccitt(data: bytes) -> int:
+    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) of ``data``."""
+    return crc16.ibm_3740(bytes(data))
+
+
+@dataclasses.dataclass
+class FswConfig:
+    """Contents of the CONFIGURE telecommand (docs/packets.md); defaults as the flight code's."""
+    focal_px: float
+    cx_px: float
+    cy_px: float
+    baseline_m: float
+    method: str = "fast"
+    refinement: str = "bundle"
+    tracker_prior: bool = True
+    key_frame_spacing: int = 1
+    sample_size: int = 3
+    max_iterations: int = 500
+    min_inliers: int = 6
+    de_population: int = 20
+    de_generations: int = 40
+    confidence: float = 0.999
+    inlier_threshold_px: float = 0.4
+    pixel_sigma_px: float = 0.1
+    de_F: float = 0.7
+    de_CR: float = 0.9
+    seed: int = 1
+    dt_s: float = 0.1
+    min_increment_snr: float = 3.0
+    hk_period_frames: int = 0
+
+    def payload(self) -> bytes:
+        method = {"fast": 0, "paper": 1}[self.method]
+        refinement = {"weighted": 0, "bundle": 1}[self.refinement]
+        return _CONFIGURE.pack(self.focal_px, self.cx_px, self.cy_px, self.baseline_m, method, refinement,
+                               int(bool(self.tracker_prior)), self.key_frame_spacing, self.sample_size,
+                               self.max_iterations, self.min_inliers, self.de_population, self.de_generations,
+                               self.confidence, self.inlier_threshold_px, self.pixel_sigma_px, self.de_F, self.de_CR,
+                               self.seed, self.dt_s, self.min_increment_snr, self.hk_period_frames, 0)
+
+
+def space_packet(apid: int, seq: int, payload: bytes, *, packet_type: PacketType = PacketType.TC,
+                 crc: bool = True) -> bytes:
+    """One space packet built by spacepackets: header + payload + CRC-16 over both (no ASM)."""
+    user = bytes(payload)
+    header = SpacePacketHeader(packet_type=packet_type, apid=apid, seq_count=seq % SEQ_MODULO,
+                               data_len=len(user) + CRC_BYTES - 1, seq_flags=SequenceFlags.UNSEGMENTED)
+    body = SpacePacket(header, None, user).pack()
+    if crc:
+        body += struct.pack(">H", crc16_ccitt(body))
+    return bytes(body)
+
+
+class TcEncoder:
+    """Telecommands with one 14-bit sequence count per APID, each returned as ASM + packet."""
+
+    def __init__(self) -> None:
+        self.seq = {a: 0 for a in TC_APID.values()}
+
+    def packet(self, apid: int, payload: bytes = b"") -> bytes:
+        s = self.seq.get(apid, 0)
+        self.seq[apid] = (s + 1) % SEQ_MODULO
+        return space_packet(apid, s, payload)
+
+    def framed(self, apid: int, payload: bytes = b"") -> bytes:
+        return ASM + self.packet(apid, payload)
+
+    def configure(self, cfg: FswConfig) -> bytes:
+        return self.framed(TC_APID["CONFIGURE"], cfg.payload())
+
+    def reset(self) -> bytes:
+        return self.framed(TC_APID["RESET"])
+
+    def set_mode(self, mode: int | str) -> bytes:
+        m = MODES[mode] if isinstance(mode, str) else int(mode)
+        return self.framed(TC_APID["SET_MODE"], bytes([m & 0xFF]))
+
+    def request_hk(self) -> bytes:
+        return self.framed(TC_APID["REQUEST_HK"])
+
+    def frame(self, frame_id: int, t_s: float, rows: np.ndarray) -> bytes:
+        return self.framed(TC_APID["FRAME"], frame_payload(frame_id, t_s, rows))
+
+
+def frame_payload(frame_id: int, t_s: float, rows: np.ndarray) -> bytes:
+    """FRAME payload: id, time of the later frame [s], count, then per landmark the 8 pixel
+    coordinates uL_t vL_t uR_t vR_t uL_t1 vL_t1 uR_t1 vR_t1 [px] as big-endian f64."""
+    r = np.ascontiguousarray(rows, dtype=np.float64).reshape(-1, 8)
+    return _FRAME_HEADER.pack(int(frame_id), float(t_s), r.shape[0], 0) + r.astype(">f8").tobytes()
+
+
+@dataclasses.dataclass
+class Tm:
+    """One decoded telemetry packet."""
+    apid: int
+    seq: int
+    name: str
+    fields: dict
+    raw: bytes  # the packet, header to CRC (no ASM)
+
+
+def _vec(a, n):
+    return [float(x) for x in a[:n]], a[n:]
+
+
+def _sym(vals, n):
+    m = np.zeros((n, n))
+    m[np.triu_indices(n)] = vals
+    return (m + m.T - np.diag(np.diag(m))).tolist()
+
+
+def decode_payload(apid: int, p: bytes) -> dict:
+    """Fields of a telemetry payload (docs/packets.md); ValueError for a wrong length."""
+    name = TM_NAME.get(apid)
+    if name == "EVENT":
+        if len(p) != _EVENT.size:
+            raise ValueError(f"EVENT payload of {len(p)} bytes")
+        code, sev, status, a, s, detail = _EVENT.unpack(p)
+        return {"code": code, "event": EVENT_NAME.get(code, f"UNKNOWN_{code}"), "severity": sev, "status": status,
+                "apid": a, "seq": s, "detail": detail}
+    if name == "HOUSEKEEPING":
+        if len(p) != _HK.size:
+            raise ValueError(f"HOUSEKEEPING payload of {len(p)} bytes")
+        v = _HK.unpack(p)
+        keys = ("mode", "configured", "last_estimate_status", "last_tracker_status", "frames_received", "frames_ok",
+                "packets_accepted", "packets_rejected", "bytes_discarded", "events_emitted", "tc_sequence_gaps",
+                "last_tc_seq", "last_tc_apid")
+        return dict(zip(keys, v))
+    if name == "CYCLES":
+        n, source, _ = _CYCLES_HEAD.unpack_from(p)
+        if len(p) != _CYCLES_HEAD.size + _CYCLES_STAGE.size * n:
+            raise ValueError(f"CYCLES payload of {len(p)} bytes for {n} stages")
+        stages = {}
+        for i in range(n):
+            c, lo, mean, hi = _CYCLES_STAGE.unpack_from(p, _CYCLES_HEAD.size + _CYCLES_STAGE.size * i)
+            stages[STAGES[i] if i < len(STAGES) else f"stage{i}"] = {"count": c, "min": lo, "mean": mean, "max": hi}
+        return {"clock_source": source, "stages": stages}
+    if name == "ESTIMATE":
+        if len(p) != 572:
+            raise ValueError(f"ESTIMATE payload of {len(p)} bytes")
+        fid, t_s, mode, st, tst, flags, nvalid, ninl, iters, rms = _EST_HEAD.unpack_from(p)
+        d = list(struct.unpack_from(">67d", p, _EST_HEAD.size))
+        sigma, d = _vec(d, 3)
+        r_c, d = _vec(d, 3)
+        cov, d = d[:21], d[21:]
+        omega, d = _vec(d, 3)
+        ocov, d = d[:6], d[6:]
+        sacc, d = _vec(d, 3)
+        rcen, d = _vec(d, 3)
+        vcen, d = _vec(d, 3)
+        ccov, d = d[:21], d[21:]
+        return {"frame_id": fid, "t_s": t_s, "mode": mode, "status": st, "tracker_status": tst,
+                "rate_initialised": bool(flags & 1), "centroid_initialised": bool(flags & 2),
+                "prior_used": bool(flags & 4), "num_valid": nvalid, "num_inliers": ninl, "iterations": iters,
+                "rms_residual_px": rms, "sigma": sigma, "r_c": r_c, "covariance": _sym(cov, 6), "omega_TC_C": omega,
+                "omega_cov": _sym(ocov, 3), "sigma_acc": sacc, "r_centroid_C": rcen, "v_centroid_C": vcen,
+                "centroid_cov": _sym(ccov, 6), "confidence": d[0]}
+    raise ValueError(f"unknown telemetry APID 0x{apid:03x}")
+
+
+class TmDecoder:
+    """Telemetry stream parser: ASM hunt, header by spacepackets, CRC, payload fields. Anything
+    that does not parse lands in ``errors`` (byte offset, reason) and the hunt goes on."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+        self.offset = 0  # stream offset of buf[0]
+        self.errors: list[tuple[int, str]] = []
+
+    def feed(self, data: bytes, end: bool = False) -> list[Tm]:
+        self.buf += data
+        out: list[Tm] = []
+        while True:
+            i = self.buf.find(ASM)
+            if i < 0:
+                keep = 0 if end else min(len(self.buf), len(ASM) - 1)
+                if len(self.buf) - keep > 0:
+                    self.errors.append((self.offset, f"{len(self.buf) - keep} bytes outside packets"))
+                self._drop(len(self.buf) - keep)
+                return out
+            if i > 0:
+                self.errors.append((self.offset, f"{i} bytes outside packets"))
+                self._drop(i)
+            if len(self.buf) < len(ASM) + HEADER_BYTES:
+                break
+            hdr = SpacePacketHeader.unpack(bytes(self.buf[len(ASM):len(ASM) + HEADER_BYTES]))
+            total = hdr.packet_len
+            if hdr.packet_type != PacketType.TM or total > MAX_PACKET_BYTES or hdr.data_len + 1 < CRC_BYTES:
+                self.errors.append((self.offset, f"bad telemetry header {hdr!r}"))
+                self._drop(1)
+                continue
+            if len(self.buf) < len(ASM) + total:
+                break
+            pkt = bytes(self.buf[len(ASM):len(ASM) + total])
+            if crc16_ccitt(pkt[:-CRC_BYTES]) != struct.unpack(">H", pkt[-CRC_BYTES:])[0]:
+                self.errors.append((self.offset, "bad CRC"))
+                self._drop(1)
+                continue
+            try:
+                fields = decode_payload(hdr.apid, pkt[HEADER_BYTES:-CRC_BYTES])
+            except ValueError as exc:
+                self.errors.append((self.offset, str(exc)))
+                self._drop(1)
+                continue
+            out.append(Tm(hdr.apid, hdr.seq_count, TM_NAME[hdr.apid], fields, pkt))
+            self._drop(len(ASM) + total)
+        if end and self.buf:
+            self.errors.append((self.offset, f"stream ends inside a packet ({len(self.buf)} bytes)"))
+            self._drop(len(self.buf))
+        return out
+
+    def _drop(self, n: int) -> None:
+        del self.buf[:n]
+        self.offset += n
+
+
+def decode_stream(data: bytes) -> tuple[list[Tm], list[tuple[int, str]]]:
+    """All telemetry packets of a byte stream (e.g. tm.bin) and the parse errors."""
+    d = TmDecoder()
+    out = d.feed(data, end=True)
+    return out, d.errors
+
+
+def select(tms: Iterable[Tm], name: str) -> list[Tm]:
+    return [t for t in tms if t.name == name]
