@@ -26,11 +26,12 @@ from stereonav.hil import packets as P
 from stereonav.hil.targets import TargetUnavailable, find_fsw, fsw_command, run_inproc, run_pipe, run_pty
 
 FRAMES = 25
-# aarch64 vs host: documented in docs/hil.md. Doubles on both; no FMA contraction (ISO C++ mode);
-# differences can only come from libm (sin, cos, atan2, sqrt are shared IEEE ops; the
-# transcendental ones may differ in the last bit) and are then carried by the tracker.
-AARCH64_RTOL = 1e-9
-AARCH64_ATOL = 1e-12
+# aarch64 vs host (docs/hil.md): both in doubles, but GCC contracts a*b+c into fused multiply-adds
+# on aarch64 (-ffp-contract=fast, its default for C++) and cannot on baseline x86-64; the
+# rounding differences (measured up to 1e-7 of a field's magnitude on the 24 pairs) are
+# amplified by the ill-conditioned long-range geometry. Tolerance, per field of each ESTIMATE:
+# max |aarch64 - host| <= AARCH64_NORM_RTOL * max |host| (a norm-wise relative error).
+AARCH64_NORM_RTOL = 1e-6
 
 
 @pytest.fixture(scope="module")
@@ -148,8 +149,10 @@ def test_aarch64_fsw_agrees_within_tolerance(stream, scenario):
     for x, y in zip(ea, er):
         for k in ("frame_id", "status", "tracker_status", "num_inliers", "iterations", "num_valid"):
             assert x.fields[k] == y.fields[k], k
-        for k in ("sigma", "r_c", "omega_TC_C", "sigma_acc", "r_centroid_C", "covariance", "confidence"):
-            np.testing.assert_allclose(x.fields[k], y.fields[k], rtol=AARCH64_RTOL, atol=AARCH64_ATOL, err_msg=k)
+        for k in ("sigma", "r_c", "covariance", "rms_residual_px", "omega_TC_C", "omega_cov", "sigma_acc",
+                  "r_centroid_C", "v_centroid_C", "centroid_cov", "confidence"):
+            a, b = np.asarray(x.fields[k], float), np.asarray(y.fields[k], float)
+            assert np.max(np.abs(a - b)) <= AARCH64_NORM_RTOL * np.max(np.abs(b)), (k, x.fields["frame_id"])
     assert [t.raw for t in select(a64, "EVENT")] == [t.raw for t in select(ref, "EVENT")]
     cyc = select(a64, "CYCLES")[-1].fields
     assert all(s["count"] == len(scenario.rows) and s["max"] > 0 for s in cyc["stages"].values())

@@ -12,6 +12,8 @@
 
 #include "stereonav/estimation/motion_estimator.hpp"
 #include "stereonav/estimation/motion_tracker.hpp"
+#include "stereonav/app/pipeline.hpp"
+#include "stereonav/io/byte_order.hpp"
 #include "support/synthetic_pairs.hpp"
 
 extern "C" {
@@ -65,6 +67,40 @@ static MotionTracker<double> g_tracker;
 static EstimateResult<float> g_res_f;
 static bench::PairData g_pair;
 static Vec2<float> g_pf[4][bench::PairData::kMax];
+// The stereonav-fsw pipeline (issue 9): packets in, telemetry out, also without the heap.
+static Pipeline<double> g_pipeline;
+static std::uint8_t g_payload[io::kFrameHeaderPayload + io::kFrameRowBytes * cap::kMaxLandmarks];
+static std::uint8_t g_packet[io::kAsmBytes + cap::kMaxPacketBytes];
+static std::size_t g_tm_bytes = 0, g_tm_packets = 0;
+static void count_tm(void*, const std::uint8_t*, std::size_t n) {
+  g_tm_bytes += n;
+  ++g_tm_packets;
+}
+// Encode a payload as a telecommand and feed it (and a few bytes of garbage) to the pipeline.
+static void send_tc(std::uint16_t apid, std::uint16_t seq, std::size_t n, bool corrupt = false) {
+  std::size_t w = 0;
+  if (ok(io::encode_packet(io::kPacketTypeTc, apid, seq, g_payload, n, g_packet, sizeof(g_packet), w))) {
+    if (corrupt) g_packet[30] ^= 0x01;  // after the CRC was computed: a BAD_CRC event, not a frame
+    g_pipeline.receive(g_packet, w);
+  }
+  const std::uint8_t junk[3] = {0x1A, 0x00, 0x42};
+  g_pipeline.receive(junk, sizeof(junk));
+}
+static std::size_t frame_payload(std::uint32_t id, double t_s, const bench::PairData& d) {
+  io::put_u32(g_payload, id);
+  io::put_f64(g_payload + 4, t_s);
+  io::put_u16(g_payload + 12, static_cast<std::uint16_t>(d.n));
+  io::put_u16(g_payload + 14, 0);
+  for (std::size_t i = 0; i < d.n; ++i) {
+    std::uint8_t* r = g_payload + io::kFrameHeaderPayload + io::kFrameRowBytes * i;
+    const Vec2<double>* v[4] = {&d.l0[i], &d.r0[i], &d.l1[i], &d.r1[i]};
+    for (int k = 0; k < 4; ++k) {
+      io::put_f64(r + 16 * k, (*v[k])(0));
+      io::put_f64(r + 16 * k + 8, (*v[k])(1));
+    }
+  }
+  return io::kFrameHeaderPayload + io::kFrameRowBytes * d.n;
+}
 
 int main() {
   // Initialisation (allowed to allocate, though nothing here does).
@@ -84,6 +120,33 @@ int main() {
       !ok(g_fast_f.configure(camf, EstimatorConfig<float>())) || !ok(g_tracker.configure(TrackerConfig<double>())))
     return 2;
   Prng rng(2026);
+  g_pipeline.attach(&count_tm, nullptr, nullptr);
+  {
+    const StereoCamera<double> c = bench::debris_camera();
+    std::uint8_t* b = g_payload;
+    for (std::size_t i = 0; i < io::kConfigurePayload; ++i) b[i] = 0;
+    io::put_f64(b + 0, c.focal_px);
+    io::put_f64(b + 8, c.cx_px);
+    io::put_f64(b + 16, c.cy_px);
+    io::put_f64(b + 24, c.baseline_m);
+    io::put_u8(b + 33, 1);
+    io::put_u8(b + 34, 1);
+    io::put_u8(b + 35, 1);
+    io::put_u32(b + 36, 3);
+    io::put_u32(b + 40, 500);
+    io::put_u32(b + 44, 6);
+    io::put_u32(b + 48, 20);
+    io::put_u32(b + 52, 40);
+    io::put_f64(b + 56, 0.999);
+    io::put_f64(b + 64, 0.4);
+    io::put_f64(b + 72, 0.1);
+    io::put_f64(b + 80, 0.7);
+    io::put_f64(b + 88, 0.9);
+    io::put_u64(b + 96, 1);
+    io::put_f64(b + 104, 0.1);
+    io::put_f64(b + 112, 3.0);
+    io::put_u16(b + 120, 50);  // HOUSEKEEPING + CYCLES every 50 frames
+  }
 
   // The hooks are live: a deliberate allocation is counted (else this test could not fail).
   g_counting = true;
@@ -118,12 +181,25 @@ int main() {
       g_pf[3][i] = g_pair.r1[i].cast<float>();
     }
     g_fast_f.estimate(g_pf[0], g_pf[1], g_pf[2], g_pf[3], g_pair.n, g_res_f);
+    // Every 5th pair also through the flight pipeline as a FRAME packet (CONFIGURE first), with
+    // garbage after each packet and a corrupted packet now and then.
+    if (k == 0) send_tc(0x010, 0, io::kConfigurePayload);
+    if (k % 5 == 0) {
+      const std::size_t n = frame_payload(static_cast<std::uint32_t>(k), 0.1 * (k + 1), g_pair);
+      send_tc(0x020, static_cast<std::uint16_t>(k / 5), n, k % 100 == 50);
+    }
     // Bad input on the same objects must not allocate either.
     if (k % 100 == 0) g_fast.estimate(g_pair.l0, g_pair.r0, g_pair.l1, g_pair.r1, 2, g_res);
   }
+  g_pipeline.end_of_stream();
   g_counting = false;
   Eigen::internal::set_is_malloc_allowed(true);
   const long n = g_allocs.load();
+  const PipelineCounters& pc = g_pipeline.counters();
   std::printf("noalloc: %d frames, %d estimated, %ld heap allocations after initialisation\n", frames, good, n);
-  return (n == 0 && good > frames * 9 / 10) ? 0 : 1;
+  std::printf("noalloc: pipeline %u frames (%u ok), %u packets rejected, %zu telemetry packets (%zu bytes)\n",
+              pc.frames_received, pc.frames_ok, pc.packets_rejected, g_tm_packets, g_tm_bytes);
+  const bool pipeline_ok = pc.frames_received == frames / 5 - frames / 100 && pc.frames_ok > pc.frames_received * 9 / 10 &&
+                           pc.packets_rejected == static_cast<std::uint32_t>(frames / 100);
+  return (n == 0 && good > frames * 9 / 10 && pipeline_ok) ? 0 : 1;
 }
