@@ -251,3 +251,20 @@ def test_cli_writes_tm_bin_and_summary(tmp_path, host_cmd):
     assert json.loads((out2 / "summary.json").read_text())["estimates_sha256"] == s["estimates_sha256"]
     assert main(["hil", "--target", "host", "--fsw", str(tmp_path / "nope"), "--frames", "3",
                  "--out", str(out2)]) == 2
+
+
+def test_driver_rejects_bad_telemetry_and_keeps_decoding(stream):
+    """The driver's own decoder: corrupted, foreign and truncated telemetry is reported in
+    ``errors`` and skipped; every intact packet around it is still decoded."""
+    good = run_inproc(stream[0])
+    ref, _ = decode_stream(good)
+    pk = [ASM + t.raw for t in ref]
+    bad = bytearray(pk[2])
+    bad[40] ^= 0x01  # one ESTIMATE with a flipped bit
+    foreign = ASM + space_packet(0x100, 0, b"\x00" * 10)  # a TC-type packet in the telemetry
+    mangled = b"".join([pk[0], b"noise", pk[1], bytes(bad), foreign, *pk[3:], pk[2][:40]])
+    tms, errors = decode_stream(mangled)
+    assert [t.raw for t in tms] == [t.raw for t in ref[:2]] + [t.raw for t in ref[3:]]
+    reasons = " | ".join(r for _, r in errors)
+    assert "bytes outside packets" in reasons and "bad CRC" in reasons and "header" in reasons
+    assert "stream ends inside a packet" in reasons
