@@ -45,6 +45,15 @@ if(STEREONAV_BARE_METAL)
     COMMAND ${CMAKE_COMMAND} -E echo "== Cortex-M7 size report: link-test image =="
     COMMAND ${STEREONAV_SIZE} $<TARGET_FILE:stereonav_m7_link_test>
     VERBATIM)
+  # The flight pipeline of stereonav-fsw (issue 9) in its own bare-metal image.
+  add_executable(stereonav_m7_pipeline_link_test app/m7_pipeline_link_test.cpp)
+  target_link_libraries(stereonav_m7_pipeline_link_test PRIVATE stereonav_core)
+  target_compile_options(stereonav_m7_pipeline_link_test PRIVATE -fno-exceptions -fno-rtti)
+  set_target_properties(stereonav_m7_pipeline_link_test PROPERTIES SUFFIX ".elf")
+  add_custom_command(TARGET stereonav_m7_pipeline_link_test POST_BUILD
+    COMMAND ${CMAKE_COMMAND} -E echo "== Cortex-M7 size report: pipeline link-test image =="
+    COMMAND ${STEREONAV_SIZE} $<TARGET_FILE:stereonav_m7_pipeline_link_test>
+    VERBATIM)
 endif()
 
 # stereonav-fsw (issue 9): the flight executable, hosted only (POSIX stdin/stdout or a tty).

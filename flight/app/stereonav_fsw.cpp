@@ -88,7 +88,7 @@ int main(int argc, char** argv) {
     }
     g_out_fd = in_fd;
   }
-  g_pipeline.attach(&write_all, nullptr, &stereonav::platform::cycles_now);
+  if (!stereonav::ok(g_pipeline.attach(&write_all, nullptr, &stereonav::platform::cycles_now))) return 1;
   g_pipeline.start();
   // The main loop: one read, then the pipeline; ends at end of input, a hang-up or a dead reader.
   for (;;) {

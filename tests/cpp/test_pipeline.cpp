@@ -252,3 +252,16 @@ TEST(Pipeline, CycleStatsFromAClock) {
   EXPECT_GT(p.cycles().stage[static_cast<std::size_t>(Stage::kFrame)].min,
             p.cycles().stage[static_cast<std::size_t>(Stage::kEstimate)].max);
 }
+
+TEST(Pipeline, EntryPointsCheckTheirArguments) {
+  Sink sink;
+  Pipeline<double>& p = fresh(sink);
+  EXPECT_EQ(p.attach(nullptr, nullptr, nullptr), Status::kInvalidArgument);
+  EXPECT_EQ(p.receive(nullptr, 3), Status::kInvalidArgument);
+  EXPECT_EQ(p.receive(nullptr, 0), Status::kOk);
+  p.start();  // the refused attach kept the sink
+  ASSERT_EQ(sink.tm.size(), 1u);
+  EXPECT_EQ(event_code(sink.tm[0]), static_cast<std::uint16_t>(EventCode::kBoot));
+  EXPECT_FALSE(p.configured());
+  EXPECT_EQ(p.mode(), Mode::kStereoMotion);
+}

@@ -52,10 +52,12 @@ void put_upper(std::uint8_t* p, const M& m) {
 }  // namespace
 
 template <typename S>
-void Pipeline<S>::attach(TmWriter writer, void* ctx, CycleClock clock) {
+Status Pipeline<S>::attach(TmWriter writer, void* ctx, CycleClock clock) {
+  if (writer == nullptr) return Status::kInvalidArgument;
   writer_ = writer;
   writer_ctx_ = ctx;
   cycles_.clock = clock;
+  return Status::kOk;
 }
 
 template <typename S>
@@ -64,8 +66,8 @@ void Pipeline<S>::start() {
 }
 
 template <typename S>
-void Pipeline<S>::receive(const std::uint8_t* data, std::size_t n) {
-  if (data == nullptr) return;
+Status Pipeline<S>::receive(const std::uint8_t* data, std::size_t n) {
+  if (data == nullptr) return n == 0 ? Status::kOk : Status::kInvalidArgument;
   std::size_t off = 0;
   // Each round takes at least one byte: drain() leaves at most one incomplete packet buffered,
   // and the buffer holds two (capacities.hpp).
@@ -73,6 +75,7 @@ void Pipeline<S>::receive(const std::uint8_t* data, std::size_t n) {
     off += framer_.push(data + off, n - off);
     drain(false);
   }
+  return Status::kOk;
 }
 
 template <typename S>

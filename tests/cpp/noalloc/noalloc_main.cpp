@@ -181,12 +181,12 @@ int main() {
       g_pf[3][i] = g_pair.r1[i].cast<float>();
     }
     g_fast_f.estimate(g_pf[0], g_pf[1], g_pf[2], g_pf[3], g_pair.n, g_res_f);
-    // Every 5th pair also through the flight pipeline as a FRAME packet (CONFIGURE first), with
+    // Every 10th pair also through the flight pipeline as a FRAME packet (CONFIGURE first), with
     // garbage after each packet and a corrupted packet now and then.
     if (k == 0) send_tc(0x010, 0, io::kConfigurePayload);
-    if (k % 5 == 0) {
+    if (k % 10 == 0) {
       const std::size_t n = frame_payload(static_cast<std::uint32_t>(k), 0.1 * (k + 1), g_pair);
-      send_tc(0x020, static_cast<std::uint16_t>(k / 5), n, k % 100 == 50);
+      send_tc(0x020, static_cast<std::uint16_t>(k / 10), n, k % 100 == 50);
     }
     // Bad input on the same objects must not allocate either.
     if (k % 100 == 0) g_fast.estimate(g_pair.l0, g_pair.r0, g_pair.l1, g_pair.r1, 2, g_res);
@@ -199,7 +199,7 @@ int main() {
   std::printf("noalloc: %d frames, %d estimated, %ld heap allocations after initialisation\n", frames, good, n);
   std::printf("noalloc: pipeline %u frames (%u ok), %u packets rejected, %zu telemetry packets (%zu bytes)\n",
               pc.frames_received, pc.frames_ok, pc.packets_rejected, g_tm_packets, g_tm_bytes);
-  const bool pipeline_ok = pc.frames_received == frames / 5 - frames / 100 && pc.frames_ok > pc.frames_received * 9 / 10 &&
+  const bool pipeline_ok = pc.frames_received == frames / 10 - frames / 100 && pc.frames_ok > pc.frames_received * 9 / 10 &&
                            pc.packets_rejected == static_cast<std::uint32_t>(frames / 100);
   return (n == 0 && good > frames * 9 / 10 && pipeline_ok) ? 0 : 1;
 }

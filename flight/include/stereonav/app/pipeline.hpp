@@ -50,12 +50,15 @@ class Pipeline {
   Pipeline(const Pipeline&) = delete;
   Pipeline& operator=(const Pipeline&) = delete;
 
-  /// Set the telemetry sink and the cycle clock (nullptr: every count is 0).
-  void attach(TmWriter writer, void* ctx, CycleClock clock);
+  /// Set the telemetry sink and the cycle clock (nullptr: every count is 0). kInvalidArgument
+  /// (and nothing changed) for a null writer.
+  Status attach(TmWriter writer, void* ctx, CycleClock clock);
   /// Emit the BOOT event (call once, after attach).
   void start();
-  /// Feed received bytes (any split of the stream gives the same telemetry).
-  void receive(const std::uint8_t* data, std::size_t n);
+  /// Feed received bytes (any split of the stream gives the same telemetry). Link and command
+  /// errors are reported as EVENT packets, not here; kInvalidArgument only for data == nullptr
+  /// with n > 0.
+  Status receive(const std::uint8_t* data, std::size_t n);
   /// The stream ended: resolve what is buffered (truncated packet, trailing garbage).
   void end_of_stream();
 
