@@ -19,6 +19,8 @@ add_executable(stereonav_tests
   test_fuzz_regressions.cpp
   test_bad_input_catalogue.cpp
   test_cycles.cpp
+  test_packets.cpp   # issue 9: packet codec and framer
+  test_pipeline.cpp  # issue 9: the stereonav-fsw pipeline
 )
 target_include_directories(stereonav_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stereonav_tests PRIVATE stereonav_core gtest gtest_main)
