@@ -29,6 +29,10 @@ constexpr std::size_t kMaxKeyFrameSpacing = 16;
 constexpr std::size_t kMaxTrackerWindow = 64;
 /// Marker points of the monocular pose estimator (paper 001).
 constexpr std::size_t kMaxMarkers = 64;
+// --- Monocular pose of paper 001 (estimation/mono_pose.hpp, dynamics/rigid_body.hpp) ---
+/// RK4 steps of one rigid-body prediction (dynamics/rigid_body.hpp).
+constexpr std::size_t kMaxRk4Steps = 1000;
+
 /// Bounded iterations of scalar root finders (Kepler-type Newton loops).
 constexpr std::size_t kMaxNewtonIterations = 32;
 

@@ -26,12 +26,14 @@ struct DeConfig {
   S CR = S(0.9);                   //!< crossover probability, [0, 1]
   DeStrategy strategy = DeStrategy::kRand1Bin;
   S tolerance = S(0);              //!< stop when (worst - best) fitness <= tolerance (0: run all G)
+  S target_cost = S(-1);           //!< stop once the best cost <= target_cost (< 0: off; paper 001 step 6)
 
   Status validate() const {
     if (population < 4 || population > cap::kMaxDePopulation) return Status::kOutOfRange;
     if (generations < 1 || generations > cap::kMaxDeGenerations) return Status::kOutOfRange;
     if (!(F > S(0) && F <= S(2)) || !(CR >= S(0) && CR <= S(1))) return Status::kOutOfRange;
     if (!(tolerance >= S(0))) return Status::kOutOfRange;
+    if (!is_finite(target_cost)) return Status::kOutOfRange;
     return Status::kOk;
   }
 };
@@ -94,7 +96,8 @@ Status differential_evolution(const DeConfig<S>& cfg, std::size_t D, const S* lo
     if (ws.fit[i] < ws.fit[best]) best = i;
   }
   std::uint32_t evals = NP, gen = 0;
-  for (gen = 0; gen < cfg.generations; ++gen) {
+  const bool stop_at_target = cfg.target_cost >= S(0);
+  for (gen = 0; gen < cfg.generations && !(stop_at_target && ws.fit[best] <= cfg.target_cost); ++gen) {
     for (std::uint32_t i = 0; i < NP; ++i) {
       std::uint32_t ex[3] = {i, 0, 0};
       const std::uint32_t r1 = de_detail::draw_excluding(rng, NP, ex, 1);
