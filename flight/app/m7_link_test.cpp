@@ -4,6 +4,7 @@
 
 #include "stereonav/estimation/motion_estimator.hpp"
 #include "stereonav/estimation/motion_tracker.hpp"
+#include "stereonav/estimation/mono_pose.hpp"
 #include "stereonav/geometry/measurement_model.hpp"
 #include "stereonav/geometry/triangulation.hpp"
 #include "stereonav/math/krylov.hpp"
@@ -20,6 +21,10 @@ stereonav::MotionEstimator<float> g_estimator;
 stereonav::MotionTracker<float> g_tracker;
 stereonav::EstimateResult<float> g_result;
 stereonav::Vec2<float> g_rows[4][8];
+stereonav::MonoPoseEstimator<float> g_mono;  // paper 001 monocular pose
+stereonav::MonoPoseResult<float> g_mono_result;
+stereonav::Vec3<float> g_markers[8];
+stereonav::Vec2<float> g_mono_uv[8];
 }  // namespace
 
 int main() {
@@ -68,6 +73,32 @@ int main() {
     g_estimator.estimate(g_rows[0], g_rows[1], g_rows[2], g_rows[3], 8, g_result);
     g_tracker.update(g_result, 0.1f);
     g_out[6] = g_result.sigma(0) + g_tracker.state().omega_TC_C(0);
+  }
+  // Paper 001: one dynamics prediction and one monocular pose estimate (DE + eq 6/LS + LM).
+  {
+    MonoCamera<float> mc;
+    mc.focal_px = 1090.9f;
+    mc.cx_px = 1023.5f;
+    mc.cy_px = 1023.5f;
+    for (int i = 0; i < 8; ++i)
+      g_markers[i] = Vec3<float>((i & 4) ? 0.15f : -0.15f, (i & 2) ? 0.05f : -0.05f, (i & 1) ? 0.05f : -0.05f);
+    RigidBodyParams<float> body;
+    body.inertia_kgm2 = Vec3<float>(0.00405f, 0.0146f, 0.0146f);
+    body.gg_rate2_s2 = 1.2e-6f;
+    RigidBodyState<float> st, next;
+    st.omega_TN_T = Vec3<float>(in[3], in[4], in[5]);
+    Vec3<float> prior = Vec3<float>::Zero();
+    (void)mono_predict(body, st, 0.1f, 4u, next, prior);
+    const Vec3<float> r(1.0f + in[7], 0.0f, 0.0f);
+    for (int i = 0; i < 8; ++i) {
+      const Vec3<float> pc = r + next.dcm_TC.transpose() * g_markers[i];
+      g_mono_uv[i] = Vec2<float>(1023.5f + 1090.9f * pc(1) / pc(0), 1023.5f + 1090.9f * pc(2) / pc(0));
+    }
+    MonoPoseConfig<float> mcfg;
+    mcfg.de.population = 16;
+    mcfg.de.generations = 20;
+    if (ok(g_mono.configure(mc, g_markers, 8, mcfg)) && ok(g_mono.estimate(g_mono_uv, nullptr, &prior, g_mono_result)))
+      g_out[7] = g_mono_result.r_TC_C(0);
   }
   return 0;
 }

@@ -12,6 +12,8 @@
 
 #include "stereonav/estimation/motion_estimator.hpp"
 #include "stereonav/estimation/motion_tracker.hpp"
+#include "stereonav/estimation/mono_pose.hpp"
+#include "stereonav/math/krylov.hpp"
 #include "support/synthetic_pairs.hpp"
 
 extern "C" {
@@ -65,6 +67,11 @@ static MotionTracker<double> g_tracker;
 static EstimateResult<float> g_res_f;
 static bench::PairData g_pair;
 static Vec2<float> g_pf[4][bench::PairData::kMax];
+// Paper 001 monocular pose (float, as on the target) and its dynamics prediction.
+static MonoPoseEstimator<float> g_mono;
+static MonoPoseResult<float> g_mono_res;
+static Vec3<float> g_markers[8];
+static Vec2<float> g_mono_uv[8];
 
 int main() {
   // Initialisation (allowed to allocate, though nothing here does).
@@ -83,6 +90,22 @@ int main() {
   if (!ok(g_fast.configure(bench::debris_camera(), cfg)) || !ok(g_paper.configure(bench::debris_camera(), paper)) ||
       !ok(g_fast_f.configure(camf, EstimatorConfig<float>())) || !ok(g_tracker.configure(TrackerConfig<double>())))
     return 2;
+  MonoCamera<float> monocam;
+  monocam.focal_px = 1090.9f;
+  monocam.cx_px = 1023.5f;
+  monocam.cy_px = 1023.5f;
+  for (int i = 0; i < 8; ++i)
+    g_markers[i] = Vec3<float>((i & 4) ? 0.15f : -0.15f, (i & 2) ? 0.05f : -0.05f, (i & 1) ? 0.05f : -0.05f);
+  MonoPoseConfig<float> monocfg;
+  monocfg.de.population = 20;
+  monocfg.de.generations = 30;
+  if (!ok(g_mono.configure(monocam, g_markers, 8, monocfg))) return 2;
+  RigidBodyParams<float> body;
+  body.inertia_kgm2 = Vec3<float>(0.00405f, 0.0146f, 0.0146f);
+  body.gg_rate2_s2 = 1.2e-6f;
+  RigidBodyState<float> mono_state;
+  mono_state.omega_TN_T = Vec3<float>(0.0f, 0.0698f, 0.0698f);
+  int mono_good = 0;
   Prng rng(2026);
 
   // The hooks are live: a deliberate allocation is counted (else this test could not fail).
@@ -120,10 +143,26 @@ int main() {
     g_fast_f.estimate(g_pf[0], g_pf[1], g_pf[2], g_pf[3], g_pair.n, g_res_f);
     // Bad input on the same objects must not allocate either.
     if (k % 100 == 0) g_fast.estimate(g_pair.l0, g_pair.r0, g_pair.l1, g_pair.r1, 2, g_res);
+    // Mono pose every 10th frame: predict (RK4), project the markers, estimate with the prior.
+    if (k % 10 == 0) {
+      RigidBodyState<float> next;
+      Vec3<float> prior;
+      if (ok(mono_predict(body, mono_state, 0.1f, 4u, next, prior))) mono_state = next;
+      const Vec3<float> r(0.5f + 0.009f * static_cast<float>(k % 1000), 0.01f, -0.02f);
+      for (int i = 0; i < 8; ++i) {
+        const Vec3<float> p = r + mono_state.dcm_TC.transpose() * g_markers[i];
+        g_mono_uv[i] = Vec2<float>(1023.5f + 1090.9f * p(1) / p(0), 1023.5f + 1090.9f * p(2) / p(0));
+      }
+      mono_good += ok(g_mono.estimate(g_mono_uv, nullptr, (k % 20 == 0) ? &prior : nullptr, g_mono_res));
+      if (k % 100 == 0) g_mono.estimate(g_mono_uv, nullptr, &prior, g_mono_res);  // repeat, prior path
+      g_mono_uv[0](0) = 0.0f / 0.0f;  // bad input must not allocate either
+      g_mono.estimate(g_mono_uv, nullptr, nullptr, g_mono_res);
+    }
   }
   g_counting = false;
   Eigen::internal::set_is_malloc_allowed(true);
   const long n = g_allocs.load();
   std::printf("noalloc: %d frames, %d estimated, %ld heap allocations after initialisation\n", frames, good, n);
-  return (n == 0 && good > frames * 9 / 10) ? 0 : 1;
+  std::printf("noalloc: %d mono-pose frames estimated\n", mono_good);
+  return (n == 0 && good > frames * 9 / 10 && mono_good == frames / 10) ? 0 : 1;
 }
