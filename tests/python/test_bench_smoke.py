@@ -67,3 +67,17 @@ def test_robust_vs_peer_tiny():
             assert r["k"] == tuned[r["estimator"]]["k"] and _finite(r["threshold_m"])
     stereonav = [r for r in scored if r["estimator"].startswith("stereonav")]
     assert all(r["failures"] < r["pairs"] for r in stereonav)
+
+
+@pytest.mark.timeout(60)
+def test_mono_vs_solvepnp_tiny():
+    rows = _run("bench_mono_vs_solvepnp.py")
+    by = {r["row"]: r for r in rows if "row" in r}
+    assert {"ours_prior", "ours_noprior", "cv2_iterative", "cv2_sqpnp"} <= set(by)
+    for r in by.values():
+        assert r["frames"] > 0 and 0.0 <= r["failure_rate"] <= 1.0
+        assert _finite(r["angle_deg"]["median"]) and _finite(r["time_per_frame_us"])
+    # the dynamics prior saves DE generations on the same frames
+    assert by["ours_prior"]["generations_mean"] < by["ours_noprior"]["generations_mean"]
+    studies = [r for r in rows if "study" in r]
+    assert len(studies) == 4
