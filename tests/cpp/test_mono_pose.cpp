@@ -227,6 +227,32 @@ TEST(MonoPose, BadInputsGiveStatusesAndKeepTheLastGoodEstimate) {
   EXPECT_EQ(mono_position_ls(cam, A, m, uv, vis, 1, r6), Status::kTooFewPoints);
 }
 
+TEST(MonoPose, DeTargetCostStopsAtTheFirstGenerationMeetingIt) {
+  // DeConfig::target_cost (paper 001 step 6): stop once the best cost <= target; off when < 0.
+  DeConfig<double> cfg;
+  cfg.population = 20;
+  cfg.generations = 500;
+  cfg.target_cost = 1e-6;
+  const double lo[2] = {-5.0, -5.0}, hi[2] = {5.0, 5.0};
+  DeWorkspace<double> ws;
+  DeResult<double> res, full;
+  const auto sphere = [](const double* x) { return x[0] * x[0] + x[1] * x[1]; };
+  Prng rng(3);
+  ASSERT_TRUE(ok(differential_evolution(cfg, 2, lo, hi, nullptr, rng, sphere, ws, res)));
+  EXPECT_LE(res.f, 1e-6);
+  EXPECT_LT(res.generations, 500u);
+  EXPECT_EQ(res.evaluations, 20u * (res.generations + 1u));
+  cfg.target_cost = -1.0;
+  Prng rng2(3);
+  ASSERT_TRUE(ok(differential_evolution(cfg, 2, lo, hi, nullptr, rng2, sphere, ws, full)));
+  EXPECT_EQ(full.generations, 500u);
+  // a seed already at the target: no generation at all
+  cfg.target_cost = 1e-6;
+  const double seed[2] = {0.0, 0.0};
+  ASSERT_TRUE(ok(differential_evolution(cfg, 2, lo, hi, seed, rng, sphere, ws, res)));
+  EXPECT_EQ(res.generations, 0u);
+}
+
 TEST(RigidBody, Rk4ConservesEnergyAndAngularMomentumWithoutTorque) {
   RigidBodyParams<double> p;
   p.inertia_kgm2 = Vec3<double>(0.00405, 0.0146, 0.0146);

@@ -51,7 +51,6 @@ enum class MonoPositionMethod : std::uint8_t {
 template <typename S>
 struct MonoPoseConfig {
   DeConfig<S> de;                       //!< population, generations, F, CR, strategy
-  S full_box = S(1);                    //!< 1: search theta in [-pi/2, pi/2], psi, phi in [-pi, pi] without a prior
   S prior_half_width_rad = S(0.0872664626);  //!< [rad] half-width of the box around a prior (5 deg)
   S target_rms_px = S(0);               //!< [px] stop the DE once the RMS misfit <= this (0: run all G; eq 5 eps)
   S min_depth_m = S(0.01);              //!< [m] markers nearer than this (or behind) are infeasible
