@@ -94,6 +94,7 @@ void bind_geometry(py::module_& m);
 void bind_estimation(py::module_& m);
 void bind_tracker(py::module_& m);
 void bind_app(py::module_& m);  // issue 9: Pipeline, crc16_ccitt, packet_constants
+void bind_mono(py::module_& m);
 
 }  // namespace py_bind
 }  // namespace stereonav

@@ -34,4 +34,5 @@ PYBIND11_MODULE(flight, m) {
   py_bind::bind_estimation(m);
   py_bind::bind_tracker(m);
   py_bind::bind_app(m);  // issue 9
+  py_bind::bind_mono(m);
 }

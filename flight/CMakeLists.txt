@@ -10,6 +10,7 @@ set(STEREONAV_CORE_SOURCES
   src/io/crc16.cpp
   src/io/space_packet.cpp
   src/app/pipeline.cpp
+  src/estimation/mono_pose.cpp
 )
 
 add_library(stereonav_core STATIC ${STEREONAV_CORE_SOURCES})
