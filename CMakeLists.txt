@@ -16,7 +16,15 @@ endif()
 option(STEREONAV_BARE_METAL "Bare-metal build: Eigen-only core and a link test" OFF)
 option(STEREONAV_BUILD_TESTS "C++ unit tests (GoogleTest, ctest)" ON)
 option(STEREONAV_BUILD_PYTHON "pybind11 module stereonav.flight" OFF)
-option(STEREONAV_BUILD_VISION "OpenCV image front-end (flight/vision)" OFF)
+# The OpenCV front-end is on for host builds. Off when cross-compiling: Debian's arm64 OpenCV
+# (libopencv-dev:arm64) is not installable without a multiarch sysroot, so the aarch64 build is
+# the Eigen core only (docs/frontend.md); always off for Cortex-M7 (bare metal, below).
+if(CMAKE_CROSSCOMPILING)
+  set(STEREONAV_VISION_DEFAULT OFF)
+else()
+  set(STEREONAV_VISION_DEFAULT ON)
+endif()
+option(STEREONAV_BUILD_VISION "OpenCV image front-end (flight/vision)" ${STEREONAV_VISION_DEFAULT})
 option(STEREONAV_BUILD_APP "stereonav-fsw flight executable" ON)
 option(STEREONAV_WARNINGS_AS_ERRORS "Treat warnings as errors" OFF)
 
@@ -28,11 +36,6 @@ if(STEREONAV_BARE_METAL)
   set(STEREONAV_BUILD_PYTHON OFF CACHE BOOL "" FORCE)
   set(STEREONAV_BUILD_VISION OFF CACHE BOOL "" FORCE)
   set(STEREONAV_BUILD_APP OFF CACHE BOOL "" FORCE)
-endif()
-
-if(STEREONAV_BUILD_VISION)
-  message(FATAL_ERROR "STEREONAV_BUILD_VISION: the OpenCV image front-end (flight/vision) is not part of "
-                      "this version yet; configure without it (the option and the folder are reserved for it).")
 endif()
 
 add_subdirectory(flight)

@@ -42,3 +42,20 @@ if(STEREONAV_BARE_METAL)
     COMMAND ${STEREONAV_SIZE} $<TARGET_FILE:stereonav_m7_link_test>
     VERBATIM)
 endif()
+
+# --- Image front-end (STEREONAV_BUILD_VISION): Debian's OpenCV, for Linux payload computers ------
+if(STEREONAV_BUILD_VISION)
+  find_package(OpenCV REQUIRED COMPONENTS core imgproc video)
+  add_library(stereonav_vision STATIC src/vision/stereo_match.cpp src/vision/front_end.cpp)
+  add_library(stereonav::vision ALIAS stereonav_vision)
+  target_include_directories(stereonav_vision PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  target_include_directories(stereonav_vision SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+  target_link_libraries(stereonav_vision PUBLIC stereonav_core ${OpenCV_LIBS})
+  # OpenCV reports errors by exception, so this library keeps exceptions on and catches them at
+  # its entry points (front_end.cpp); no RTTI is needed.
+  target_compile_options(stereonav_vision PRIVATE -Wall -Wextra -Wshadow -Wconversion -Wno-sign-conversion
+                         -Wno-array-bounds -Wno-stringop-overflow)
+  if(STEREONAV_WARNINGS_AS_ERRORS)
+    target_compile_options(stereonav_vision PRIVATE -Werror)
+  endif()
+endif()

@@ -33,3 +33,11 @@ if(CMAKE_SYSTEM_NAME STREQUAL "Linux")
   target_compile_options(stereonav_noalloc_test PRIVATE -UNDEBUG -O1 -fno-exceptions)
   add_test(NAME NoHeapAfterInit.Sequence2000 COMMAND stereonav_noalloc_test)
 endif()
+
+# --- Image front-end (flight/vision): unit tests and the per-call heap-allocation count ----------
+if(TARGET stereonav_vision)
+  add_executable(stereonav_vision_tests vision/test_front_end.cpp)
+  target_link_libraries(stereonav_vision_tests PRIVATE stereonav_vision gtest gtest_main)
+  target_compile_options(stereonav_vision_tests PRIVATE -Wall -Wextra)
+  gtest_discover_tests(stereonav_vision_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120)
+endif()

@@ -32,5 +32,20 @@ constexpr std::size_t kMaxMarkers = 64;
 /// Bounded iterations of scalar root finders (Kepler-type Newton loops).
 constexpr std::size_t kMaxNewtonIterations = 32;
 
+// --- Image front-end (flight/vision, stereonav_vision) -------------------------------------
+/// Features detected, stereo-matched and tracked per frame (= the estimator's landmark capacity).
+constexpr std::size_t kMaxFeatures = kMaxLandmarks;
+/// Corner candidates (local maxima of the min-eigenvalue image) ranked before spacing them out.
+constexpr std::size_t kMaxCornerCandidates = 2048;
+/// Largest image accepted by the front-end [px]; larger images return kCapacityExceeded.
+constexpr std::size_t kMaxImageWidthPx = 4096;
+constexpr std::size_t kMaxImageHeightPx = 4096;
+/// Pyramid levels of the KLT tracker (level 0 = full resolution).
+constexpr std::size_t kMaxPyramidLevels = 5;
+/// Half size of the stereo-matching patch [px] (patch = 2 h + 1 square).
+constexpr std::size_t kMaxPatchHalfPx = 10;
+/// Disparity search window width [px] (candidates per stereo match).
+constexpr std::size_t kMaxDisparitySearchPx = 1024;
+
 }  // namespace cap
 }  // namespace stereonav
