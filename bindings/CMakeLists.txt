@@ -12,3 +12,10 @@ pybind11_add_module(flight MODULE
 target_link_libraries(flight PRIVATE stereonav_core)
 target_compile_definitions(flight PRIVATE STEREONAV_VERSION="${PROJECT_VERSION}")
 install(TARGETS flight LIBRARY DESTINATION stereonav)
+
+# The image front-end (FrontEnd, FrontEndConfig) when the OpenCV library is built.
+if(TARGET stereonav_vision)
+  target_sources(flight PRIVATE bind_vision.cpp)
+  target_link_libraries(flight PRIVATE stereonav_vision)
+  target_compile_definitions(flight PRIVATE STEREONAV_HAVE_VISION=1)
+endif()

@@ -93,6 +93,9 @@ void bind_math(py::module_& m);
 void bind_geometry(py::module_& m);
 void bind_estimation(py::module_& m);
 void bind_tracker(py::module_& m);
+#ifdef STEREONAV_HAVE_VISION
+void bind_vision(py::module_& m);  // the OpenCV front-end (STEREONAV_BUILD_VISION)
+#endif
 
 }  // namespace py_bind
 }  // namespace stereonav

@@ -33,4 +33,7 @@ PYBIND11_MODULE(flight, m) {
   py_bind::bind_geometry(m);
   py_bind::bind_estimation(m);
   py_bind::bind_tracker(m);
+#ifdef STEREONAV_HAVE_VISION
+  py_bind::bind_vision(m);
+#endif
 }

@@ -10,7 +10,7 @@ preset (``debris-approach`` and any preset with a cylinder/cuboid target):
 2. ``mode="measurements"``: ``stereonav.sim.measurements.frame_pairs`` injects pixel
    measurements with the preset's noise, drop-outs and outliers (inlier ratio w).
    ``mode="images"``: every frame is rendered (``stereonav.sim.render.render_stereo``) and the
-   image front-end (:mod:`stereonav.montecarlo.frontend`) detects, stereo-matches and tracks
+   flight image front-end (``stereonav.flight.FrontEnd``, via :mod:`stereonav.montecarlo.frontend`) detects, stereo-matches and tracks
    features; the truth of each row comes from the renderer's corner ground truth.
 3. The flight measurement path (``stereonav.flight.track_sequence``, C++): the estimator links
    every pair (k, k + key_frame_spacing) and the motion tracker turns the increments into the
