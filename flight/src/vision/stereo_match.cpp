@@ -26,27 +26,6 @@ PatchSums template_sums(const GrayView& img, int u, int v, int h) {
   return p;
 }
 
-/// Zero-mean NCC of the src patch at (us, v) against the dst patch at (ud, v):
-/// (n sum tr - sum t sum r) / sqrt((n sum t^2 - (sum t)^2)(n sum r^2 - (sum r)^2)).
-float ncc_at(const GrayView& src, const GrayView& dst, int us, int ud, int v, int h, const PatchSums& t) {
-  std::int64_t sr = 0, sr2 = 0, str = 0;
-  for (int dv = -h; dv <= h; ++dv) {
-    const std::uint8_t* a = src.data + static_cast<long>(v + dv) * src.stride + us - h;
-    const std::uint8_t* b = dst.data + static_cast<long>(v + dv) * dst.stride + ud - h;
-    for (int k = 0; k <= 2 * h; ++k) {
-      const std::int64_t r = b[k];
-      sr += r;
-      sr2 += r * r;
-      str += r * a[k];
-    }
-  }
-  const double num = static_cast<double>(t.n * str - t.s * sr);
-  const double vt = static_cast<double>(t.n * t.s2 - t.s * t.s);
-  const double vr = static_cast<double>(t.n * sr2 - sr * sr);
-  if (!(vr > 0.0) || !(vt > 0.0)) return -1.0f;
-  return static_cast<float>(num / std::sqrt(vt * vr));
-}
-
 bool inside(const GrayView& img, int u, int v, int h) {
   return u - h >= 0 && u + h < img.width && v - h >= 0 && v + h < img.height;
 }
@@ -69,27 +48,63 @@ Status match_along_row(const GrayView& src, const GrayView& dst, int u, int v, i
   const PatchSums t = template_sums(src, u, v, h);
   const double var_t = static_cast<double>(t.n * t.s2 - t.s * t.s) / static_cast<double>(t.n * t.n);
   if (!(std::sqrt(var_t > 0.0 ? var_t : 0.0) >= static_cast<double>(cfg.min_texture_dn))) return Status::kDegenerate;
+  // Candidate columns c = c_lo .. c_hi (ascending) in dst; d = sign * (u - c).
+  const int c_a = u - sign * lo, c_b = u - sign * hi;
+  const int c_lo = c_a < c_b ? c_a : c_b;
+  const int n = (hi - lo) + 1, w = n + 2 * h;  // candidates; strip width
+  // Per candidate: sum r, sum r^2 (sliding column sums) and sum t r (row by row, contiguous in
+  // the candidate index so that the compiler vectorises it). Integers: 21^2 * 255^2 < 2^31.
+  std::int32_t col_s[cap::kMaxDisparitySearchPx + 2 * cap::kMaxPatchHalfPx] = {};
+  std::int32_t col_s2[cap::kMaxDisparitySearchPx + 2 * cap::kMaxPatchHalfPx] = {};
+  std::int32_t str[cap::kMaxDisparitySearchPx] = {};
+  for (int dv = -h; dv <= h; ++dv) {
+    const std::uint8_t* a = src.data + static_cast<long>(v + dv) * src.stride + (u - h);
+    const std::uint8_t* b = dst.data + static_cast<long>(v + dv) * dst.stride + (c_lo - h);
+    for (int x = 0; x < w; ++x) {
+      const std::int32_t r = b[x];
+      col_s[x] += r;
+      col_s2[x] += r * r;
+    }
+    for (int k = 0; k <= 2 * h; ++k) {
+      const std::int32_t tk = a[k];
+      const std::uint8_t* bk = b + k;
+      for (int j = 0; j < n; ++j) str[j] += tk * static_cast<std::int32_t>(bk[j]);
+    }
+  }
   float scores[cap::kMaxDisparitySearchPx];
+  std::int64_t sr = 0, sr2 = 0;
+  for (int k = 0; k < 2 * h; ++k) {
+    sr += col_s[k];
+    sr2 += col_s2[k];
+  }
+  const double vt = static_cast<double>(t.n * t.s2 - t.s * t.s);
   int best = 0;
-  for (int j = 0; j <= hi - lo; ++j) {
-    scores[j] = ncc_at(src, dst, u, u - sign * (lo + j), v, h, t);
+  for (int j = 0; j < n; ++j) {
+    sr += col_s[j + 2 * h];
+    sr2 += col_s2[j + 2 * h];
+    // Zero-mean NCC: (n sum tr - sum t sum r) / sqrt((n sum t^2 - (sum t)^2)(n sum r^2 - (sum r)^2)).
+    const double num = static_cast<double>(t.n * str[j] - t.s * sr);
+    const double vr = static_cast<double>(t.n * sr2 - sr * sr);
+    scores[j] = (vr > 0.0) ? static_cast<float>(num / std::sqrt(vt * vr)) : -1.0f;
     if (scores[j] > scores[best]) best = j;
+    sr -= col_s[j];
+    sr2 -= col_s2[j];
   }
   float second = -1.0f;
-  for (int j = 0; j <= hi - lo; ++j)
+  for (int j = 0; j < n; ++j)
     if ((j < best - 1 || j > best + 1) && scores[j] > second) second = scores[j];
   out->ncc = scores[best];
   out->second = second;
-  // Sub-pixel disparity: vertex of the parabola through the three scores around the peak.
+  // Sub-pixel peak: vertex of the parabola through the three scores around it (in columns).
   float off = 0.0f;
-  if (best > 0 && best < hi - lo) {
+  if (best > 0 && best < n - 1) {
     const float a = scores[best - 1], b = scores[best], c = scores[best + 1];
     const float den = a - 2.0f * b + c;
     if (den < 0.0f) off = 0.5f * (a - c) / den;
     if (off > 0.5f) off = 0.5f;
     if (off < -0.5f) off = -0.5f;
   }
-  out->u_px = static_cast<float>(u) - static_cast<float>(sign) * (static_cast<float>(lo + best) + off);
+  out->u_px = static_cast<float>(c_lo + best) + off;
   if (!(scores[best] >= cfg.ncc_min)) return Status::kRejected;
   if (!((1.0f - scores[best]) <= cfg.uniqueness * (1.0f - second))) return Status::kRejected;
   return Status::kOk;

@@ -46,7 +46,7 @@ struct FrontEndConfig {
   int roi_threshold_dn = 12;           //!< [DN]
   int roi_margin_px = 8;               //!< [px]
   // Stereo: disparity window from the range interval, d = f B / range (paper 000 eq 8).
-  double min_range_m = 15.0;           //!< [m] nearest expected target range -> largest disparity
+  double min_range_m = 10.0;           //!< [m] nearest expected target range -> largest disparity
   double max_range_m = 150.0;          //!< [m] farthest -> smallest disparity
   int disparity_margin_px = 2;         //!< [px] added on both sides of the window
   RowMatchConfig match{};              //!< NCC patch, thresholds, uniqueness
