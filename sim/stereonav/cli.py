@@ -92,6 +92,15 @@ def _cmd_accuracy(args: argparse.Namespace) -> int:
     return accuracy_main(args.out, args.pairs, args.workers, tuple(args.methods.split(",")), args.tracker)
 
 
+def _cmd_frontend_accuracy(args: argparse.Namespace) -> int:
+    from stereonav.frontend_study import frontend_accuracy, markdown_table
+
+    res = frontend_accuracy(args.out, trials=args.trials, frames=args.frames, progress=not args.no_progress)
+    print(markdown_table(res["bins"]))
+    print(f"written: {args.out}/frontend_accuracy.json, {args.out}/frontend_accuracy.png")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="stereonav", description="stereonav: stereo motion determination of an "
                                 "uncooperative target - simulation, Monte Carlo, reports.")
@@ -145,6 +154,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "check of the paper's third recommendation (0 = skip; default: 2)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_cmd_ransac_table)
+    # --- image front-end accuracy (flight/vision) ---
+    fa = sub.add_parser("frontend-accuracy", help="the flight image front-end on rendered debris-approach images by "
+                        "range bin: inlier ratio, sub-pixel error, tracked landmarks (docs/frontend.md)")
+    fa.add_argument("--out", default="out/frontend-accuracy", help="output folder (JSON and plot)")
+    fa.add_argument("--trials", type=int, default=3, help="trials (random attitudes) per range bin (default 3)")
+    fa.add_argument("--frames", type=int, default=8, help="frames per trial (default 8)")
+    fa.add_argument("--no-progress", action="store_true", help="no progress bar")
+    fa.set_defaults(func=_cmd_frontend_accuracy)
     return p
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["render_sequence", "corner_errors", "evaluate_sequence", "frontend_accuracy", "BINS_M"]
+__all__ = ["render_sequence", "corner_errors", "evaluate_sequence", "frontend_accuracy", "markdown_table", "BINS_M"]
 
 BINS_M = ((10.0, 20.0), (20.0, 40.0), (40.0, 60.0), (60.0, 100.0))
 CORNER_PX = 1.0
@@ -205,3 +205,18 @@ def _plot(table, path):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def markdown_table(bins) -> str:
+    """The table of docs/results.md from ``frontend_accuracy(...)["bins"]``."""
+    lines = ["| range bin [m] | pairs | tracked landmarks / pair (median, min) | inlier ratio | rows at a texture corner "
+             "| error u_L, v_L, u_R at t: median (RMS) [px] | at t+1 | disparity error, median [px] | ms / frame |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for b in bins:
+        m, r = b["err_median_px"], b["err_rms_px"]
+        lines.append(f"| {b['range_bin_m'][0]:g}-{b['range_bin_m'][1]:g} | {b['pairs']} | {b['tracked_median']:.0f}, "
+                     f"{b['tracked_min']} | {b['inlier_ratio']:.3f} | {b['corner_rows']} ({100 * b['corner_fraction']:.0f} %) | "
+                     f"{m['uL_t']:.3f}, {m['vL_t']:.3f}, {m['uR_t']:.3f} ({r['uL_t']:.2f}, {r['vL_t']:.2f}, {r['uR_t']:.2f}) | "
+                     f"{m['uL_t1']:.3f}, {m['vL_t1']:.3f}, {m['uR_t1']:.3f} | {b['disparity_err_median_px']:.3f} | "
+                     f"{b['time_ms_median']:.1f} |")
+    return "\n".join(lines)

@@ -67,3 +67,14 @@ def test_robust_vs_peer_tiny():
             assert r["k"] == tuned[r["estimator"]]["k"] and _finite(r["threshold_m"])
     stereonav = [r for r in scored if r["estimator"].startswith("stereonav")]
     assert all(r["failures"] < r["pairs"] for r in stereonav)
+
+
+@pytest.mark.timeout(60)
+def test_frontend_vs_cv2_tiny():
+    rows = _run("bench_frontend_vs_cv2.py")
+    assert [r["case"] for r in rows] == ["roi"]
+    for r in rows:
+        for side in ("flight", "cv2"):
+            assert _finite(r[side]["ms"]) and r[side]["ms"] > 0
+            assert 0.0 <= r[side]["inlier_ratio"] <= 1.0 and r[side]["count_median"] > 0
+        assert _finite(r["ratio_cv2_over_flight"]) and r["ratio_cv2_over_flight"] > 0
