@@ -95,6 +95,9 @@ void bind_estimation(py::module_& m);
 void bind_tracker(py::module_& m);
 void bind_app(py::module_& m);  // issue 9: Pipeline, crc16_ccitt, packet_constants
 void bind_mono(py::module_& m);
+#ifdef STEREONAV_HAVE_VISION
+void bind_vision(py::module_& m);  // the OpenCV front-end (STEREONAV_BUILD_VISION)
+#endif
 
 }  // namespace py_bind
 }  // namespace stereonav

@@ -35,4 +35,7 @@ PYBIND11_MODULE(flight, m) {
   py_bind::bind_tracker(m);
   py_bind::bind_app(m);  // issue 9
   py_bind::bind_mono(m);
+#ifdef STEREONAV_HAVE_VISION
+  py_bind::bind_vision(m);
+#endif
 }

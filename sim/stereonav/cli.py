@@ -102,6 +102,12 @@ def _cmd_hil(args: argparse.Namespace) -> int:
           f"{s['rc_err_m'].get('median', float('nan')):.4f} m; estimates sha256 {s['estimates_sha256'][:16]}")
     print(f"  wrote {args.out}/tm.bin, telemetry.jsonl, estimates.csv, summary.json")
     return 0 if s["exit_code"] == 0 and s["decode_errors"] == 0 else 1
+def _cmd_frontend_accuracy(args: argparse.Namespace) -> int:
+    from stereonav.frontend_study import frontend_accuracy, markdown_table
+    res = frontend_accuracy(args.out, trials=args.trials, frames=args.frames, progress=not args.no_progress)
+    print(markdown_table(res["bins"]))
+    print(f"written: {args.out}/frontend_accuracy.json, {args.out}/frontend_accuracy.png")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -176,6 +182,14 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("--hk-period", type=int, default=0, help="HOUSEKEEPING + CYCLES every N frames (0 = only at the end)")
     h.add_argument("--timeout", type=float, default=300.0, help="seconds to wait for the target (default 300)")
     h.set_defaults(func=_cmd_hil)
+    # --- image front-end accuracy (flight/vision) ---
+    fa = sub.add_parser("frontend-accuracy", help="the flight image front-end on rendered debris-approach images by "
+                        "range bin: inlier ratio, sub-pixel error, tracked landmarks (docs/frontend.md)")
+    fa.add_argument("--out", default="out/frontend-accuracy", help="output folder (JSON and plot)")
+    fa.add_argument("--trials", type=int, default=3, help="trials (random attitudes) per range bin (default 3)")
+    fa.add_argument("--frames", type=int, default=8, help="frames per trial (default 8)")
+    fa.add_argument("--no-progress", action="store_true", help="no progress bar")
+    fa.set_defaults(func=_cmd_frontend_accuracy)
     return p
 
 

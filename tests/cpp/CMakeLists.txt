@@ -39,3 +39,16 @@ if(CMAKE_SYSTEM_NAME STREQUAL "Linux" AND NOT STEREONAV_SANITIZE)  # ASan owns m
   target_compile_options(stereonav_noalloc_test PRIVATE -UNDEBUG -O1 -fno-exceptions)
   add_test(NAME NoHeapAfterInit.Sequence2000 COMMAND stereonav_noalloc_test)
 endif()
+
+# --- Image front-end (flight/vision): unit tests and the per-call heap-allocation count ----------
+if(TARGET stereonav_vision)
+  add_executable(stereonav_vision_tests vision/test_front_end.cpp)
+  target_link_libraries(stereonav_vision_tests PRIVATE stereonav_vision gtest gtest_main)
+  target_compile_options(stereonav_vision_tests PRIVATE -Wall -Wextra)
+  gtest_discover_tests(stereonav_vision_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120)
+endif()
+if(TARGET stereonav_vision AND CMAKE_SYSTEM_NAME STREQUAL "Linux")
+  add_executable(stereonav_vision_alloc_count vision/alloc_count_main.cpp)
+  target_link_libraries(stereonav_vision_alloc_count PRIVATE stereonav_vision)
+  add_test(NAME FrontEndAllocations.BoundedPerFrame COMMAND stereonav_vision_alloc_count)
+endif()

@@ -81,3 +81,11 @@ def test_mono_vs_solvepnp_tiny():
     assert by["ours_prior"]["generations_mean"] < by["ours_noprior"]["generations_mean"]
     studies = [r for r in rows if "study" in r]
     assert len(studies) == 4
+def test_frontend_vs_cv2_tiny():
+    rows = _run("bench_frontend_vs_cv2.py")
+    assert [r["case"] for r in rows] == ["roi"]
+    for r in rows:
+        for side in ("flight", "cv2"):
+            assert _finite(r[side]["ms"]) and r[side]["ms"] > 0
+            assert 0.0 <= r[side]["inlier_ratio"] <= 1.0 and r[side]["count_median"] > 0
+        assert _finite(r["ratio_cv2_over_flight"]) and r["ratio_cv2_over_flight"] > 0

@@ -43,6 +43,20 @@ constexpr std::size_t kMaxPacketBytes = 16408;
 /// Receive buffer of the stream framer [bytes]: two packets with their sync markers, so a
 /// packet cut short by the next one can be rescanned for it.
 constexpr std::size_t kFramerBufferBytes = 2 * (kMaxPacketBytes + 4);
+// --- Image front-end (flight/vision, stereonav_vision) -------------------------------------
+/// Features detected, stereo-matched and tracked per frame (= the estimator's landmark capacity).
+constexpr std::size_t kMaxFeatures = kMaxLandmarks;
+/// Corner candidates (local maxima of the min-eigenvalue image) ranked before spacing them out.
+constexpr std::size_t kMaxCornerCandidates = 2048;
+/// Largest image accepted by the front-end [px]; larger images return kCapacityExceeded.
+constexpr std::size_t kMaxImageWidthPx = 4096;
+constexpr std::size_t kMaxImageHeightPx = 4096;
+/// Pyramid levels of the KLT tracker (level 0 = full resolution).
+constexpr std::size_t kMaxPyramidLevels = 5;
+/// Half size of the stereo-matching patch [px] (patch = 2 h + 1 square).
+constexpr std::size_t kMaxPatchHalfPx = 10;
+/// Disparity search window width [px] (candidates per stereo match).
+constexpr std::size_t kMaxDisparitySearchPx = 1024;
 
 }  // namespace cap
 }  // namespace stereonav
