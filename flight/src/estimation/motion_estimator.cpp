@@ -122,7 +122,7 @@ void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Mat3<S>* W) const {
 // q = A (p0 - r_c): J = [-[q x], I]. Only cheap 3x3 blocks are formed.
 template <typename S>
 struct MotionEstimator<S>::System {
-  Mat6<S> H;
+  Mat6<double> H;  // in double for both builds: see accumulate()
   Vec6<S> g;
   S cost;
 };
@@ -130,7 +130,12 @@ struct MotionEstimator<S>::System {
 template <typename S>
 typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& m, const Mat3<S>* W,
                                                                    const std::uint32_t* idx, std::size_t n) const {
-  Mat3<S> Htt = Mat3<S>::Zero(), Htu = Mat3<S>::Zero(), Huu = Mat3<S>::Zero();
+  // The normal matrix is formed in double even in the float build: r_c couples to the rotation
+  // as (range / target size)^2, so H's condition number (~1e8 at 20 m for the debris target)
+  // exceeds float's precision, and a float H came out indefinite on good pairs (aarch64 and clang
+  // float builds; MotionEstimator.FloatBuildAgreesWithDouble). Each term is PSD when formed in
+  // double from the float q and W.
+  Mat3<double> Htt = Mat3<double>::Zero(), Htu = Mat3<double>::Zero(), Huu = Mat3<double>::Zero();
   Vec3<S> gt = Vec3<S>::Zero(), gu = Vec3<S>::Zero();
   S cost = S(0);
   for (std::size_t k = 0; k < n; ++k) {
@@ -139,11 +144,12 @@ typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& 
     const Vec3<S> e = p1_[i] - q;
     const Mat3<S>& Wi = W[i];
     const Vec3<S> We = Wi * e;
-    const Mat3<S> Q = skew(q);
-    const Mat3<S> QW = Q * Wi;   // [q x] W  (= -[q x]^T W = J_theta^T W)
-    Htt.noalias() -= QW * Q;     // J_theta^T W J_theta = -[q x] W [q x]
+    const Mat3<double> Q = skew(Vec3<double>(q.template cast<double>()));
+    const Mat3<double> Wd = Wi.template cast<double>();
+    const Mat3<double> QW = Q * Wd;  // [q x] W  (= -[q x]^T W = J_theta^T W)
+    Htt.noalias() -= QW * Q;         // J_theta^T W J_theta = -[q x] W [q x]
     Htu += QW;
-    Huu += Wi;
+    Huu += Wd;
     gt += q.cross(We);           // J_theta^T W e
     gu += We;
     cost += e.dot(We);
@@ -225,31 +231,51 @@ bool jacobi_scale(const Mat6<S>& H, Vec6<S>& d) {
   return all_finite(d);
 }
 
-/// Solve (H + lambda diag H) delta = -g; false when not positive definite or non-finite.
-template <typename S>
-bool solve6(const Mat6<S>& H, const Vec6<S>& g, S lambda, Vec6<S>& delta) {
-  Mat6<S> Hd = H;
+/// Solve (H + lambda diag H) delta = -g (Jacobi-scaled Cholesky, any precision T).
+template <typename T>
+bool solve6_impl(const Mat6<T>& H, const Vec6<T>& g, T lambda, Vec6<T>& delta) {
+  Mat6<T> Hd = H;
   for (int i = 0; i < 6; ++i) Hd(i, i) += lambda * H(i, i);
-  Vec6<S> d;
+  Vec6<T> d;
   if (!jacobi_scale(Hd, d)) return false;
-  const Mat6<S> Hs = d.asDiagonal() * Hd * d.asDiagonal();
-  Mat6<S> L;
+  const Mat6<T> Hs = d.asDiagonal() * Hd * d.asDiagonal();
+  Mat6<T> L;
   if (!cholesky6(Hs, L)) return false;
-  delta = -(d.asDiagonal() * cholesky6_solve(L, Vec6<S>(d.asDiagonal() * g)));
+  delta = -(d.asDiagonal() * cholesky6_solve(L, Vec6<T>(d.asDiagonal() * g)));
   return all_finite(delta);
 }
 
-/// Inverse of a symmetric positive-definite 6x6 matrix: H^-1 = D (D H D)^-1 D, through the
-/// Cholesky factor of the Jacobi-scaled matrix.
-template <typename S>
-bool inverse6(const Mat6<S>& H, Mat6<S>& inv) {
-  Vec6<S> d;
+/// H^-1 = D (D H D)^-1 D through the Cholesky factor of the Jacobi-scaled matrix (precision T).
+template <typename T>
+bool inverse6_impl(const Mat6<T>& H, Mat6<T>& inv) {
+  Vec6<T> d;
   if (!jacobi_scale(H, d)) return false;
-  const Mat6<S> Hs = d.asDiagonal() * H * d.asDiagonal();
-  Mat6<S> L;
+  const Mat6<T> Hs = d.asDiagonal() * H * d.asDiagonal();
+  Mat6<T> L;
   if (!cholesky6(Hs, L)) return false;
-  for (int j = 0; j < 6; ++j) inv.col(j) = cholesky6_solve(L, Vec6<S>(Vec6<S>::Unit(j)));
+  for (int j = 0; j < 6; ++j) inv.col(j) = cholesky6_solve(L, Vec6<T>(Vec6<T>::Unit(j)));
   inv = d.asDiagonal() * inv * d.asDiagonal();
+  return all_finite(inv);
+}
+
+/// The 6x6 solves in double even in the float build: the normal matrix couples the rotation with
+/// r_c as (range / target size)^2 (~4e3 at 20 m for the debris target), close to float's 2^-24
+/// once accumulated over the inliers; float Cholesky then failed on good pairs (aarch64 with FMA,
+/// clang on x86-64; MotionEstimator.FloatBuildAgreesWithDouble). 6x6 only: a few hundred double
+/// operations per call.
+template <typename S>
+bool solve6(const Mat6<double>& H, const Vec6<S>& g, S lambda, Vec6<S>& delta) {
+  Vec6<double> dd;
+  if (!solve6_impl<double>(H, g.template cast<double>(), static_cast<double>(lambda), dd)) return false;
+  delta = dd.cast<S>();
+  return all_finite(delta);
+}
+
+template <typename S>
+bool inverse6(const Mat6<double>& H, Mat6<S>& inv) {
+  Mat6<double> invd;
+  if (!inverse6_impl<double>(H, invd)) return false;
+  inv = invd.cast<S>();
   return all_finite(inv);
 }
 
@@ -272,13 +298,13 @@ void apply_step(const Vec6<S>& d, const Mat3<S>& A, Vec3<S>& sigma, Vec3<S>& r_c
 // iterate if a step ever increases the cost. H_out gets the normal matrix at the returned model.
 template <typename S>
 bool MotionEstimator<S>::gauss_newton(Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n,
-                                      std::uint32_t iters, Mat6<S>* H_out) {
+                                      std::uint32_t iters, Mat6<double>* H_out) {
   if (n < 3) return false;
   const S tol = S(1e-4) * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px;
   Model cur = m;
   System sys = accumulate(cur, W, idx, n);
   Model prev = cur;
-  Mat6<S> H_prev = sys.H;
+  Mat6<double> H_prev = sys.H;
   S cost_prev = sys.cost;
   for (std::uint32_t it = 0; it < iters; ++it) {
     Vec6<S> d;
@@ -289,7 +315,7 @@ bool MotionEstimator<S>::gauss_newton(Model& m, const Mat3<S>* W, const std::uin
     Vec3<S> s2 = cur.sigma, r2 = cur.r_c;
     apply_step(d, cur.A, s2, r2);
     cur = make_model(s2, r2);
-    const S step2 = d.dot(sys.H * d);
+    const S step2 = static_cast<S>(d.template cast<double>().dot(sys.H * d.template cast<double>()));
     if (step2 < tol || it + 1 == iters) break;  // converged or out of steps: keep the step
     sys = accumulate(cur, W, idx, n);
     if (sys.cost > cost_prev) {  // diverging: back to the previous iterate
@@ -327,7 +353,7 @@ bool project_stereo(const StereoCamera<S>& c, const Vec3<S>& X, Vec3<S>& z, Mat3
 // and 6x3 products. Levenberg-Marquardt damping on the reduced 6x6 system; bounded iterations.
 // H_out gets the reduced normal matrix (the motion's Fisher information times sigma_px^2).
 template <typename S>
-bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, Mat6<S>& H_out) {
+bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, Mat6<double>& H_out) {
   if (n < 3) return false;
   for (std::size_t k = 0; k < n; ++k) ba_p_[k] = p0_[idx[k]];
   S lambda = S(1e-6);
@@ -335,7 +361,7 @@ bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::
   bool have_h = false;
   for (std::uint32_t it = 0; it <= cfg_.bundle_iterations; ++it) {
     // Linearise at (m, P): reduced system H dm = -b.
-    Mat6<S> H = Mat6<S>::Zero();
+    Mat6<double> H = Mat6<double>::Zero();  // double in both builds (see accumulate())
     Vec6<S> b = Vec6<S>::Zero();
     S c = S(0);
     for (std::size_t k = 0; k < n; ++k) {
@@ -356,7 +382,13 @@ bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::
       const Eigen::Matrix<S, 6, 3> W = G.transpose() * D1A;
       const Vec3<S> gp = D0.transpose() * r0 + D1A.transpose() * r1;
       const Eigen::Matrix<S, 6, 3> WUi = W * Ui;
-      H.noalias() += G.transpose() * G - WUi * W.transpose();
+      {  // the Schur term G'G - W U^-1 W' (PSD) formed in double from the float blocks
+        const Eigen::Matrix<double, 3, 6> Gd = G.template cast<double>();
+        const Eigen::Matrix<double, 6, 3> Wd = W.template cast<double>();
+        Mat3<double> Uid;
+        if (!inverse_spd3(Mat3<double>(U.template cast<double>()), Uid)) return false;
+        H.noalias() += Gd.transpose() * Gd - Wd * Uid * Wd.transpose();
+      }
       b.noalias() += G.transpose() * r1 - WUi * gp;
       ba_uinv_[k] = Ui;
       ba_w_[k] = W;
@@ -393,7 +425,7 @@ bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::
     lambda = lambda * S(0.1) > S(1e-9) ? lambda * S(0.1) : S(1e-9);
     // Converged once a step is below 10 % of a standard deviation (H is in unit-pixel scale):
     // H from before that step stands for the covariance (it moves by a negligible amount).
-    if (d.dot(H * d) < S(1e-2) * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px) break;
+    if (static_cast<S>(d.template cast<double>().dot(H * d.template cast<double>())) < S(1e-2) * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px) break;
   }
   return have_h && all_finite(m.sigma) && all_finite(m.r_c);
 }
@@ -639,7 +671,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   std::uint32_t* cur = sel_;
   std::uint32_t* prev = sel2_;
   std::size_t nprev = 0;
-  Mat6<S> H = Mat6<S>::Zero();
+  Mat6<double> H = Mat6<double>::Zero();  // the normal matrix, double in both builds (accumulate())
   bool have_h = false;
   // Round 0 may reuse the prior weights when the best hypothesis is within 2e-4 rad of the prior:
   // the weights change with the rotation only through A Sigma0 A^T, and by less than the

@@ -121,8 +121,8 @@ class MotionEstimator {
   System accumulate(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n) const;
   S cost_of(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n) const;
   bool gauss_newton(Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n, std::uint32_t iters,
-                    Mat6<S>* H_out);
-  bool bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, Mat6<S>& H_out);
+                    Mat6<double>* H_out);
+  bool bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, Mat6<double>& H_out);
   bool hypothesis_fast(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out);
   bool hypothesis_paper(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out);
   bool de_fit(const std::uint32_t* idx, std::size_t n, const Model& centre, S box_scale, std::uint32_t generations,
