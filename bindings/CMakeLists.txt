@@ -8,6 +8,7 @@ pybind11_add_module(flight MODULE
   bind_geometry.cpp
   bind_estimation.cpp
   bind_tracker.cpp
+  bind_filter.cpp
 )
 target_link_libraries(flight PRIVATE stereonav_core)
 target_compile_definitions(flight PRIVATE STEREONAV_VERSION="${PROJECT_VERSION}")

@@ -93,6 +93,7 @@ void bind_math(py::module_& m);
 void bind_geometry(py::module_& m);
 void bind_estimation(py::module_& m);
 void bind_tracker(py::module_& m);
+void bind_filter(py::module_& m);
 
 }  // namespace py_bind
 }  // namespace stereonav

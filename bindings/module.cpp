@@ -33,4 +33,5 @@ PYBIND11_MODULE(flight, m) {
   py_bind::bind_geometry(m);
   py_bind::bind_estimation(m);
   py_bind::bind_tracker(m);
+  py_bind::bind_filter(m);
 }

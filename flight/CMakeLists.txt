@@ -5,6 +5,7 @@ set(STEREONAV_CORE_SOURCES
   src/geometry/triangulation.cpp
   src/estimation/motion_estimator.cpp
   src/estimation/motion_tracker.cpp
+  src/filter/relative_nav_filter.cpp
 )
 
 add_library(stereonav_core STATIC ${STEREONAV_CORE_SOURCES})

@@ -4,6 +4,7 @@
 
 #include "stereonav/estimation/motion_estimator.hpp"
 #include "stereonav/estimation/motion_tracker.hpp"
+#include "stereonav/filter/relative_nav_filter.hpp"
 #include "stereonav/geometry/measurement_model.hpp"
 #include "stereonav/geometry/triangulation.hpp"
 #include "stereonav/math/krylov.hpp"
@@ -20,6 +21,8 @@ stereonav::MotionEstimator<float> g_estimator;
 stereonav::MotionTracker<float> g_tracker;
 stereonav::EstimateResult<float> g_result;
 stereonav::Vec2<float> g_rows[4][8];
+// The relative-navigation filter of paper 002, float, in static storage.
+stereonav::RelativeNavFilter<float> g_nav;
 }  // namespace
 
 int main() {
@@ -68,6 +71,22 @@ int main() {
     g_estimator.estimate(g_rows[0], g_rows[1], g_rows[2], g_rows[3], 8, g_result);
     g_tracker.update(g_result, 0.1f);
     g_out[6] = g_result.sigma(0) + g_tracker.state().omega_TC_C(0);
+  }
+  // One filter epoch (predict, line of sight, stereo): links the paper 002 filter bare metal.
+  RelativeNavConfig<float> nc;
+  nc.camera.focal_px = 16891.9f;
+  nc.camera.cx_px = 1023.5f;
+  nc.camera.cy_px = 1023.5f;
+  nc.camera.baseline_m = 1.0f;
+  Vec6<float> x0;
+  x0 << 100.0f, 2.0f, -1.0f, 0.0f, 0.0f, 0.0f;
+  if (ok(g_nav.configure(nc)) && ok(g_nav.initialise(x0, Mat6<float>::Identity(), Vec3<float>(1.2e7f, -1.4e7f, 7e6f),
+                                                     Vec3<float>(2500.0f, 2800.0f, 1400.0f), Mat3<float>::Identity()))) {
+    (void)g_nav.predict(in[6]);
+    const Vec2<float> l(in[0] + 337.8f, in[1]), r(in[0] + 337.8f - 168.9f, in[1]);
+    (void)g_nav.update_bearing(l);
+    (void)g_nav.update_stereo(l, r);
+    g_out[7] = g_nav.x()(0);
   }
   return 0;
 }

@@ -16,6 +16,7 @@ add_executable(stereonav_tests
   test_differential_evolution.cpp
   test_motion_estimator.cpp
   test_motion_tracker.cpp
+  test_relative_nav_filter.cpp
 )
 target_include_directories(stereonav_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stereonav_tests PRIVATE stereonav_core gtest gtest_main)

@@ -8,10 +8,12 @@
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <new>
 
 #include "stereonav/estimation/motion_estimator.hpp"
 #include "stereonav/estimation/motion_tracker.hpp"
+#include "stereonav/filter/relative_nav_filter.hpp"
 #include "support/synthetic_pairs.hpp"
 
 extern "C" {
@@ -65,6 +67,39 @@ static MotionTracker<double> g_tracker;
 static EstimateResult<float> g_res_f;
 static bench::PairData g_pair;
 static Vec2<float> g_pf[4][bench::PairData::kMax];
+// The relative-navigation filter of paper 002 (double and float), 100 m from its target.
+static RelativeNavFilter<double> g_nav;
+static RelativeNavFilter<float> g_nav_f;
+
+template <typename S>
+static bool start_nav(RelativeNavFilter<S>& f) {
+  RelativeNavConfig<S> c;
+  c.camera.focal_px = S(16891.9);
+  c.camera.cx_px = S(1023.5);
+  c.camera.cy_px = S(1023.5);
+  c.camera.baseline_m = S(1);
+  Vec6<S> x0;
+  x0 << S(100), S(2), S(-1), S(0), S(0), S(0);
+  return ok(f.configure(c)) && ok(f.initialise(x0, Mat6<S>::Identity(), Vec3<S>(S(1.2e7), S(-1.4e7), S(7e6)),
+                                               Vec3<S>(S(2500), S(2800), S(1400)), Mat3<S>::Identity()));
+}
+
+// One filter epoch on the pixels of a target near (100, 2, -1) m, with bad input every 50 steps.
+template <typename S>
+static int nav_step(RelativeNavFilter<S>& f, int k, Prng& rng) {
+  const S fpx = S(16891.9), x = S(100), y = S(2) + S(0.001) * S(k), z = S(-1);
+  Vec2<S> l(S(1023.5) + fpx * y / x + S(0.5) * rng.normal<S>(), S(1023.5) + fpx * z / x + S(0.5) * rng.normal<S>());
+  Vec2<S> r(l(0) - fpx / x + S(0.5) * rng.normal<S>(), l(1));
+  int good = ok(f.predict(S(1)));
+  good += ok(f.update_bearing(l));
+  good += ok(f.update_stereo(l, r));
+  if (k % 50 == 0) {  // bad time, non-finite pixels, an outlier: statuses, no allocation
+    (void)f.predict(S(-1));
+    (void)f.update_bearing(Vec2<S>(std::numeric_limits<S>::quiet_NaN(), S(0)));
+    (void)f.update_bearing(l + Vec2<S>(S(1e5), S(0)));
+  }
+  return good == 3;
+}
 
 int main() {
   // Initialisation (allowed to allocate, though nothing here does).
@@ -81,7 +116,8 @@ int main() {
   camf.cy_px = 1024.0f;
   camf.baseline_m = 0.3f;
   if (!ok(g_fast.configure(bench::debris_camera(), cfg)) || !ok(g_paper.configure(bench::debris_camera(), paper)) ||
-      !ok(g_fast_f.configure(camf, EstimatorConfig<float>())) || !ok(g_tracker.configure(TrackerConfig<double>())))
+      !ok(g_fast_f.configure(camf, EstimatorConfig<float>())) || !ok(g_tracker.configure(TrackerConfig<double>())) ||
+      !start_nav(g_nav) || !start_nav(g_nav_f))
     return 2;
   Prng rng(2026);
 
@@ -100,8 +136,9 @@ int main() {
   // From here on, nothing may allocate.
   Eigen::internal::set_is_malloc_allowed(false);
   const int frames = 2000;
-  int good = 0;
+  int good = 0, nav_good = 0;
   for (int k = 0; k < frames; ++k) {
+    nav_good += nav_step(g_nav, k, rng) + nav_step(g_nav_f, k, rng);
     const double range = 80.0 - 75.0 * k / frames;  // the approach, 80 m -> 5 m
     const double w = (k % 3 == 0) ? 0.25 : ((k % 3 == 1) ? 0.5 : 0.75);
     bench::make_pair(rng, range, 60, w, g_pair);
@@ -124,6 +161,7 @@ int main() {
   g_counting = false;
   Eigen::internal::set_is_malloc_allowed(true);
   const long n = g_allocs.load();
-  std::printf("noalloc: %d frames, %d estimated, %ld heap allocations after initialisation\n", frames, good, n);
-  return (n == 0 && good > frames * 9 / 10) ? 0 : 1;
+  std::printf("noalloc: %d frames, %d estimated, %d/%d filter epochs, %ld heap allocations after initialisation\n",
+              frames, good, nav_good, 2 * frames, n);
+  return (n == 0 && good > frames * 9 / 10 && nav_good > 2 * frames * 9 / 10) ? 0 : 1;
 }

@@ -32,5 +32,12 @@ constexpr std::size_t kMaxMarkers = 64;
 /// Bounded iterations of scalar root finders (Kepler-type Newton loops).
 constexpr std::size_t kMaxNewtonIterations = 32;
 
+
+// --- Relative-navigation filter (paper 002, flight/include/stereonav/filter/) ---
+/// Substeps of one RelativeNavFilter::predict (each at most max_substep_s long, G at its midpoint).
+constexpr std::size_t kMaxFilterSubsteps = 64;
+/// Gauss-Newton iterations of the filter's line-of-sight update (iterated EKF).
+constexpr std::size_t kMaxFilterIterations = 10;
+
 }  // namespace cap
 }  // namespace stereonav

@@ -1,0 +1,317 @@
+// Relative-navigation filter of paper 002 (two-step Kalman filter, slips corrected). See the header
+// and docs/filter.md for the model and the derivations.
+#include "stereonav/filter/relative_nav_filter.hpp"
+
+#include <Eigen/Cholesky>
+#include <cmath>
+#include <limits>
+
+#include "stereonav/dynamics/relative_dynamics.hpp"
+#include "stereonav/geometry/stereo_covariance.hpp"
+#include "stereonav/geometry/triangulation.hpp"
+
+namespace stereonav {
+
+namespace {
+
+template <typename S>
+bool positive(S v) {
+  return v > S(0) && is_finite(v);
+}
+
+/// True when dcm is a rotation matrix to within the scalar's precision (orthonormal, det +1).
+template <typename S>
+bool is_rotation(const Mat3<S>& dcm) {
+  if (!all_finite(dcm)) return false;
+  const S tol = sizeof(S) == sizeof(float) ? S(1e-4) : S(1e-9);
+  return (dcm * dcm.transpose() - Mat3<S>::Identity()).cwiseAbs().maxCoeff() <= tol && dcm.determinant() > S(0);
+}
+
+/// Symmetric positive definite (Cholesky succeeds) and finite.
+template <typename S, int N>
+bool is_spd(const Eigen::Matrix<S, N, N>& M) {
+  if (!all_finite(M)) return false;
+  Eigen::LLT<Eigen::Matrix<S, N, N>> llt(M);
+  return llt.info() == Eigen::Success;
+}
+
+}  // namespace
+
+template <typename S>
+Status RelativeNavConfig<S>::validate() const {
+  const Status c = camera.validate();
+  if (!ok(c)) return c;
+  if (!positive(pixel_sigma_px) || !positive(match_sigma_px) || !positive(mu) || !positive(max_substep_s) ||
+      !positive(gate_bearing_chi2) || !positive(gate_depth_chi2) || !positive(gate_stereo_chi2))
+    return Status::kInvalidArgument;
+  if (!(accel_psd >= S(0)) || !is_finite(accel_psd) || !all_finite(r_camera_C)) return Status::kInvalidArgument;
+  if (bearing_iterations < 1 || bearing_iterations > cap::kMaxFilterIterations) return Status::kInvalidArgument;
+  if (stereo_model != StereoModel::kDecorrelated && stereo_model != StereoModel::kIndependent)
+    return Status::kInvalidArgument;
+  return Status::kOk;
+}
+
+template <typename S>
+Status RelativeNavFilter<S>::configure(const RelativeNavConfig<S>& cfg) {
+  const Status s = cfg.validate();
+  if (!ok(s)) return s;
+  cfg_ = cfg;
+  configured_ = true;
+  initialised_ = false;
+  info_ = RelativeNavInfo<S>();
+  return Status::kOk;
+}
+
+template <typename S>
+Status RelativeNavFilter<S>::initialise(const Vec6S& x0, const Mat6S& P0, const Vec3<S>& r_chief_N,
+                                        const Vec3<S>& v_chief_N, const Mat3<S>& dcm_CN) {
+  if (!configured_) return Status::kNotInitialised;
+  if (!all_finite(x0) || !all_finite(P0) || !all_finite(r_chief_N) || !all_finite(v_chief_N)) return Status::kNonFinite;
+  if (!((P0 - P0.transpose()).cwiseAbs().maxCoeff() <= S(1e-6) * P0.cwiseAbs().maxCoeff())) return Status::kInvalidArgument;
+  if (!is_spd<S, 6>(P0)) return Status::kNotPositiveDefinite;
+  if (!(r_chief_N.norm() > S(0)) || !is_rotation(dcm_CN)) return Status::kInvalidArgument;
+  x_ = x0;
+  P_ = (P0 + P0.transpose()) * S(0.5);
+  rc_ = r_chief_N;
+  vc_ = v_chief_N;
+  dcm_CN_ = dcm_CN;
+  info_ = RelativeNavInfo<S>();
+  epoch_bearing_ = false;
+  initialised_ = true;
+  return Status::kOk;
+}
+
+template <typename S>
+Status RelativeNavFilter<S>::set_chief(const Vec3<S>& r_chief_N, const Vec3<S>& v_chief_N) {
+  if (!initialised_) return Status::kNotInitialised;
+  if (!all_finite(r_chief_N) || !all_finite(v_chief_N)) return Status::kNonFinite;
+  if (!(r_chief_N.norm() > S(0))) return Status::kInvalidArgument;
+  rc_ = r_chief_N;
+  vc_ = v_chief_N;
+  return Status::kOk;
+}
+
+template <typename S>
+Status RelativeNavFilter<S>::set_attitude(const Mat3<S>& dcm_CN) {
+  if (!initialised_) return Status::kNotInitialised;
+  if (!all_finite(dcm_CN)) return Status::kNonFinite;
+  if (!is_rotation(dcm_CN)) return Status::kInvalidArgument;
+  dcm_CN_ = dcm_CN;
+  return Status::kOk;
+}
+
+template <typename S>
+void RelativeNavFilter<S>::discrete_model(const Vec3<S>& r_chief_N, S mu, S dt, S q, Mat6S& Phi, Mat6S& Q) {
+  Phi = relative_transition(r_chief_N, mu, dt);    // paper 002 eq 4, closed form
+  Q = relative_process_noise(r_chief_N, mu, dt, q);  // Van Loan's integral, series in G dt^2
+}
+
+// Time update: Phi x, Phi P Phi^T + Q per substep, G at the chief's midpoint (paper 002 section 3.3
+// step (2), "state estimation"), the chief carried along its two-body orbit by RK4.
+template <typename S>
+Status RelativeNavFilter<S>::predict(S dt_s) {
+  if (!initialised_) return info_.last_predict = Status::kNotInitialised;
+  if (!is_finite(dt_s) || !(dt_s > S(0))) return info_.last_predict = Status::kBadTime;
+  const S nsub_real = std::ceil(dt_s / cfg_.max_substep_s);
+  if (!(nsub_real <= S(cap::kMaxFilterSubsteps))) return info_.last_predict = Status::kOutOfRange;
+  const std::size_t nsub = nsub_real < S(1) ? 1u : static_cast<std::size_t>(nsub_real);
+  const S h = dt_s / static_cast<S>(nsub);
+  Vec6S x = x_;
+  Mat6S P = P_;
+  Vec3<S> rc = rc_, vc = vc_;
+  for (std::size_t i = 0; i < cap::kMaxFilterSubsteps; ++i) {
+    if (i >= nsub) break;
+    chief_rk4_step(rc, vc, cfg_.mu, h / S(2));
+    Mat6S Phi, Q;
+    discrete_model(rc, cfg_.mu, h, cfg_.accel_psd, Phi, Q);
+    chief_rk4_step(rc, vc, cfg_.mu, h / S(2));
+    x = Phi * x;
+    const Mat6S Pn = Phi * P * Phi.transpose() + Q;
+    P = (Pn + Pn.transpose()) * S(0.5);  // from a separate matrix: no aliasing with the transpose
+  }
+  if (!all_finite(x) || !all_finite(rc) || !all_finite(vc)) return info_.last_predict = Status::kNonFinite;
+  if (!is_spd<S, 6>(P)) return info_.last_predict = Status::kNotPositiveDefinite;
+  x_ = x;
+  P_ = P;
+  rc_ = rc;
+  vc_ = vc;
+  epoch_bearing_ = false;  // a new measurement epoch
+  ++info_.steps;
+  return info_.last_predict = Status::kOk;
+}
+
+template <typename S>
+Vec3<S> RelativeNavFilter<S>::predicted_r_TC_C() const {
+  // r_TC_C = A^T rho - X_i (paper 002 section 3.2, with A^T = dcm_CN and the camera offset X_i).
+  return dcm_CN_ * x_.template head<3>() - cfg_.r_camera_C;
+}
+
+// The line-of-sight model (paper 002 section 3.2, Z_ang): the normalised image coordinates of
+// r_TC_C, h = (y/x, z/x), and its Jacobian with respect to the state.
+template <typename S>
+bool RelativeNavFilter<S>::bearing_model(const Vec3<S>& r_C, Vec2<S>& h, Eigen::Matrix<S, 2, 6>& H) const {
+  const S x = r_C(0);
+  if (!(x > S(0)) || !is_finite(x)) return false;  // behind the camera: no line of sight
+  h << r_C(1) / x, r_C(2) / x;
+  Eigen::Matrix<S, 2, 3> dh;
+  dh << -r_C(1) / (x * x), S(1) / x, S(0),
+        -r_C(2) / (x * x), S(0), S(1) / x;
+  H.setZero();
+  H.template leftCols<3>() = dh * dcm_CN_;
+  return true;
+}
+
+// One Kalman measurement update (paper 002 section 3.3, steps (3)/(4)): S = H P H^T + R, NIS gate,
+// K = P H^T S^-1, Joseph-form covariance, symmetrised, Cholesky-checked. State kept on any failure.
+template <typename S>
+template <int M>
+Status RelativeNavFilter<S>::kalman_update(const Eigen::Matrix<S, M, 1>& nu, const Eigen::Matrix<S, M, 6>& H,
+                                           const Eigen::Matrix<S, M, M>& R, S gate, S& nis) {
+  using MatM = Eigen::Matrix<S, M, M>;
+  if (!all_finite(nu) || !all_finite(H) || !all_finite(R)) return Status::kNonFinite;
+  const MatM S0 = H * P_ * H.transpose() + R;
+  const MatM Sm = (S0 + S0.transpose()) * S(0.5);
+  Eigen::LLT<MatM> llt(Sm);
+  if (llt.info() != Eigen::Success) return Status::kNotPositiveDefinite;
+  const Eigen::Matrix<S, M, 1> w = llt.solve(nu);
+  nis = nu.dot(w);
+  if (!is_finite(nis)) return Status::kNonFinite;
+  if (nis > gate) return Status::kRejected;
+  const Eigen::Matrix<S, M, 6> HP = H * P_;
+  const Eigen::Matrix<S, M, 6> KT = llt.solve(HP);  // S^-1 H P = (P H^T S^-1)^T (S, P symmetric)
+  const Eigen::Matrix<S, 6, M> K = KT.transpose();
+  const Mat6S IKH = Mat6S::Identity() - K * H;
+  const Mat6S Pj = IKH * P_ * IKH.transpose() + K * R * K.transpose();  // Joseph form
+  const Mat6S P = (Pj + Pj.transpose()) * S(0.5);
+  const Vec6S x = x_ + K * nu;
+  if (!all_finite(x)) return Status::kNonFinite;
+  if (!is_spd<S, 6>(P)) return Status::kNotPositiveDefinite;
+  x_ = x;
+  P_ = P;
+  return Status::kOk;
+}
+
+// Step 1: line of sight (paper 002 section 3.3 (3)); R = (sigma_px / f)^2 I on (y/x, z/x). An
+// iterated EKF: x_{i+1} = x^- + K_i (z - h(x_i) - H_i (x^- - x_i)), K_i and H_i at x_i, at most
+// bearing_iterations times (1 = the paper's EKF step); the gate uses the NIS at the prior.
+template <typename S>
+Status RelativeNavFilter<S>::update_bearing(const Vec2<S>& uv_left_px) {
+  if (!initialised_) return info_.last_bearing = Status::kNotInitialised;
+  if (!all_finite(uv_left_px)) return info_.last_bearing = Status::kNonFinite;
+  const StereoCamera<S>& c = cfg_.camera;
+  const Vec2<S> z((uv_left_px(0) - c.cx_px) / c.focal_px, (uv_left_px(1) - c.cy_px) / c.focal_px);
+  const S s = cfg_.pixel_sigma_px / c.focal_px;
+  const Mat2R R = Mat2R::Identity() * (s * s);
+  const Vec6S x_prior = x_;
+  const Mat6S P_prior = P_;
+  Vec6S xi = x_prior;
+  Vec2<S> h;
+  Eigen::Matrix<S, 2, 6> H;
+  Status st = Status::kOk;
+  std::uint8_t used = 0;
+  for (std::size_t i = 0; i < cap::kMaxFilterIterations; ++i) {
+    if (i >= cfg_.bearing_iterations) break;
+    x_ = xi;  // linearise at the iterate
+    if (!bearing_model(predicted_r_TC_C(), h, H)) {
+      st = Status::kOutOfRange;
+      break;
+    }
+    x_ = x_prior;
+    P_ = P_prior;
+    // Innovation of the linearised model about xi, seen from the prior.
+    const Vec2<S> nu = z - h - H * (x_prior - xi);
+    S nis = S(0);
+    st = kalman_update<2>(nu, H, R, i == 0 ? cfg_.gate_bearing_chi2 : std::numeric_limits<S>::max(), nis);
+    if (i == 0) info_.nis_bearing = nis;
+    ++used;
+    if (!ok(st)) break;
+    const S step = (x_ - xi).template head<3>().norm();
+    epoch_xlin_ = xi;
+    epoch_h_ = h;
+    epoch_H_ = H;
+    xi = x_;
+    if (step <= S(16) * std::numeric_limits<S>::epsilon() * (S(1) + xi.template head<3>().norm()))
+      break;  // converged: the step is at the scalar's resolution
+  }
+  info_.bearing_iterations = used;
+  if (ok(st)) {
+    ++info_.bearing_accepted;
+    epoch_bearing_ = true;
+    epoch_uv_ = uv_left_px;
+    epoch_z_ = z;
+  } else {
+    x_ = x_prior;  // the state is kept on any failure
+    P_ = P_prior;
+    if (st == Status::kRejected) ++info_.bearing_rejected;
+  }
+  return info_.last_bearing = st;
+}
+
+// Step 2: stereo (paper 002 section 3.3 (4), at the state and covariance after step 1). The
+// measurement noise comes from the estimated range: the first-order covariance of eq 1 at the
+// pixels the estimate projects to (its depth variance is eq 3, (x^2 / (f B))^2 sigma_p^2).
+template <typename S>
+Status RelativeNavFilter<S>::update_stereo(const Vec2<S>& uv_left_px, const Vec2<S>& uv_right_px) {
+  if (!initialised_) return info_.last_stereo = Status::kNotInitialised;
+  if (!all_finite(uv_left_px) || !all_finite(uv_right_px)) return info_.last_stereo = Status::kNonFinite;
+  const StereoCamera<S>& c = cfg_.camera;
+  Vec3<S> r_meas_C;
+  const Status tri = triangulate_parallel(c, uv_left_px, uv_right_px, r_meas_C);  // paper 002 eq 1
+  if (!ok(tri)) return info_.last_stereo = tri;
+  const Vec3<S> r_C = predicted_r_TC_C();
+  const S xh = r_C(0);
+  if (!(xh > S(0))) return info_.last_stereo = Status::kOutOfRange;
+  // Pixels of the estimate and the Jacobian of eq 1 there; pixel covariance diag(sp^2, sp^2, sm^2).
+  const Vec2<S> uv_hat(c.cx_px + c.focal_px * r_C(1) / xh, c.cy_px + c.focal_px * r_C(2) / xh);
+  const S p_hat = c.focal_px * c.baseline_m / xh;
+  const Mat3<S> J = triangulation_jacobian(c, uv_hat, uv_hat(0) - p_hat);
+  const S sp2 = cfg_.pixel_sigma_px * cfg_.pixel_sigma_px, sm2 = cfg_.match_sigma_px * cfg_.match_sigma_px;
+  const Vec3<S> sig(sp2, sp2, sm2);
+  Eigen::Matrix<S, 3, 6> Hs = Eigen::Matrix<S, 3, 6>::Zero();
+  Hs.template leftCols<3>() = dcm_CN_;
+  Status st;
+  const bool same_pixels = epoch_bearing_ && uv_left_px == epoch_uv_;
+  if (cfg_.stereo_model == StereoModel::kDecorrelated && same_pixels) {
+    // Decorrelation (docs/filter.md): z2 = depth x = f B / p, z1 = bearing; C21 = Jx Sig Jb^T,
+    // W = C21 R1^-1, z2' = z2 - W z1, h2' = h2 - W h1, R2' = var(x) - W C12.
+    Eigen::Matrix<S, 1, 3> Jx = J.row(0);
+    Eigen::Matrix<S, 2, 3> Jb = Eigen::Matrix<S, 2, 3>::Zero();
+    Jb(0, 0) = S(1) / c.focal_px;
+    Jb(1, 1) = S(1) / c.focal_px;
+    const Eigen::Matrix<S, 1, 2> C21 = Jx * sig.asDiagonal() * Jb.transpose();
+    const Mat2R R1 = Jb * sig.asDiagonal() * Jb.transpose();
+    const Eigen::Matrix<S, 1, 1> var_x = Jx * sig.asDiagonal() * Jx.transpose();
+    const Mat2R R1i = R1.inverse();  // R1 diagonal, positive (validated sigmas)
+    const Eigen::Matrix<S, 1, 2> W = C21 * R1i;
+    const Eigen::Matrix<S, 1, 1> WC = W * C21.transpose();
+    const S R2p = var_x(0, 0) - WC(0, 0);
+    // The bearing part at step 1's own linearisation (point x_lin, h1 and H1 there), so that the
+    // two steps are one joint update of the linearised model: z1 - h1 - H1 (x - x_lin).
+    const Vec2<S> nu1 = epoch_z_ - epoch_h_ - epoch_H_ * (x_ - epoch_xlin_);
+    Eigen::Matrix<S, 1, 1> nu, R;
+    const Eigen::Matrix<S, 1, 1> Wnu = W * nu1;
+    nu(0) = (r_meas_C(0) - xh) - Wnu(0, 0);
+    R(0, 0) = R2p;
+    const Eigen::Matrix<S, 1, 6> H = Hs.row(0) - W * epoch_H_;
+    info_.stereo_dof = 1;
+    st = kalman_update<1>(nu, H, R, cfg_.gate_depth_chi2, info_.nis_stereo);
+  } else {
+    // The stereo position with its own covariance, independent of any bearing (the paper's model).
+    const Mat3<S> R = J * sig.asDiagonal() * J.transpose();
+    info_.stereo_dof = 3;
+    st = kalman_update<3>(r_meas_C - r_C, Hs, R, cfg_.gate_stereo_chi2, info_.nis_stereo);
+  }
+  if (ok(st)) {
+    ++info_.stereo_accepted;
+  } else if (st == Status::kRejected) {
+    ++info_.stereo_rejected;
+  }
+  return info_.last_stereo = st;
+}
+
+template class RelativeNavFilter<float>;
+template class RelativeNavFilter<double>;
+template struct RelativeNavConfig<float>;
+template struct RelativeNavConfig<double>;
+
+}  // namespace stereonav
