@@ -86,6 +86,12 @@ def _cmd_accuracy(args: argparse.Namespace) -> int:
     return accuracy_main(args.out, args.pairs, args.workers, tuple(args.methods.split(",")), args.tracker)
 
 
+def _cmd_fig3(args: argparse.Namespace) -> int:
+    from stereonav.fig3 import main as fig3_main
+
+    return fig3_main(args.out, args.samples, args.seed)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="stereonav", description="stereonav: stereo motion determination of an "
                                 "uncooperative target - simulation, Monte Carlo, reports.")
@@ -139,6 +145,12 @@ def build_parser() -> argparse.ArgumentParser:
                    "check of the paper's third recommendation (0 = skip; default: 2)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_cmd_ransac_table)
+    g = sub.add_parser("fig3", help="paper 002's Fig. 3 (stereo depth error vs range, eq 3 beside Monte Carlo) and "
+                       "the filter's reach against range")
+    g.add_argument("--out", default="docs/results/formation", help="output directory (default: docs/results/formation)")
+    g.add_argument("--samples", type=int, default=4000, help="noisy pixel pairs per range (default 4000)")
+    g.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    g.set_defaults(func=_cmd_fig3)
     return p
 
 

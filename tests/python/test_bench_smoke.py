@@ -67,3 +67,13 @@ def test_robust_vs_peer_tiny():
             assert r["k"] == tuned[r["estimator"]]["k"] and _finite(r["threshold_m"])
     stereonav = [r for r in scored if r["estimator"].startswith("stereonav")]
     assert all(r["failures"] < r["pairs"] for r in stereonav)
+
+
+@pytest.mark.timeout(60)
+def test_filter_vs_filterpy_tiny():
+    (r,) = _run("bench_filter_vs_filterpy.py")
+    assert r["bench"] == "filter_vs_filterpy"
+    for k in ("flight", "filterpy", "filterpy_F"):
+        assert _finite(r[k]["time_per_step_s"]) and r[k]["time_per_step_s"] > 0
+    assert _finite(r["filterpy"]["speed_ratio"])
+    assert r["max_rel_diff_x"] < 1e-9 and r["max_rel_diff_P"] < 1e-9

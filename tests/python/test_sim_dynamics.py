@@ -386,7 +386,7 @@ def test_attitude_input_validation():
 
 def test_all_presets_load_with_paper_values():
     names = scenario.list_presets()
-    assert names == ["cubesat-separation", "debris-approach", "formation-flying"]
+    assert names == ["cubesat-separation", "debris-approach", "formation-flying", "formation-flying-close"]
     p = {n: scenario.load_preset(n) for n in names}
     d = p["debris-approach"]
     assert d["camera"]["focal_length_px"] == pytest.approx(6909.09, abs=0.01)

@@ -187,6 +187,8 @@ SCHEMA: dict[str, Field] = {
     "filter.initial_position_error_m": _f("1-sigma initial position error per axis [m]", ge=0.0),
     "filter.initial_velocity_error_mps": _f("1-sigma initial velocity error per axis [m/s]", ge=0.0),
     "filter.process_noise_mps2": _f("1-sigma unmodelled acceleration per axis [m/s^2]", ge=0.0),
+    "filter.stereo_model": _s("second filter step: 'decorrelated' from the bearing (DESIGN.md 5.7, the filter's default) or the paper's 'independent'",
+                              choices=("decorrelated", "independent")),
     "montecarlo.kind": _s("campaign kind: trial, summary and report (stereonav.montecarlo.kinds)", default="debris",
                           choices=("debris", "formation", "separation")),
     "montecarlo.trials": _i("number of Monte Carlo trials", default=100, ge=1),
