@@ -37,7 +37,7 @@ void bind_filter(py::module_& m) {
       .def(py::init([](const StereoCamera<double>& camera, double pixel_sigma_px, double match_sigma_px,
                        double accel_psd, double mu, double max_substep_s, double gate_bearing_chi2,
                        double gate_depth_chi2, double gate_stereo_chi2, const std::string& stereo_model,
-                       const V3& r_camera_C, std::uint32_t bearing_iterations) {
+                       const V3& r_camera_C, std::uint32_t bearing_iterations, double max_depth_rel_sigma) {
              FCfg c;
              c.camera = camera;
              c.pixel_sigma_px = pixel_sigma_px;
@@ -51,6 +51,7 @@ void bind_filter(py::module_& m) {
              c.stereo_model = parse_model(stereo_model);
              c.r_camera_C = r_camera_C;
              c.bearing_iterations = bearing_iterations;
+             c.max_depth_rel_sigma = max_depth_rel_sigma;
              const Status s = c.validate();
              if (!ok(s))
                throw py::value_error(std::string("RelativeNavFilterConfig: ") + to_string(s) +
@@ -63,10 +64,12 @@ void bind_filter(py::module_& m) {
            py::arg("gate_bearing_chi2") = 13.82, py::arg("gate_depth_chi2") = 10.83,
            py::arg("gate_stereo_chi2") = 16.27, py::arg("stereo_model") = "decorrelated",
            py::arg("r_camera_C") = V3(V3::Zero()), py::arg("bearing_iterations") = 5,
+           py::arg("max_depth_rel_sigma") = 0.1,
            "camera: StereoCamera; sigmas [px] of u_L, v_L and of u_R; accel_psd [m^2/s^3] white-acceleration PSD; "
            "gates: chi-square thresholds (2, 1 and 3 dof); stereo_model: 'decorrelated' (default) or "
            "'independent' (the paper's model); r_camera_C [m]: left camera relative to the chief's reference point; bearing_iterations: "
-           "Gauss-Newton iterations of step 1 (iterated EKF, 1..10; 1 = plain EKF).")
+           "Gauss-Newton iterations of step 1 (iterated EKF, 1..10; 1 = plain EKF); max_depth_rel_sigma: step 2 is "
+           "refused (OUT_OF_RANGE) when one frame's depth sigma (eq 3) exceeds this fraction of the estimated depth.")
       .def_readonly("camera", &FCfg::camera)
       .def_readonly("pixel_sigma_px", &FCfg::pixel_sigma_px)
       .def_readonly("match_sigma_px", &FCfg::match_sigma_px)

@@ -267,6 +267,24 @@ TEST(RelativeNavFilter, IteratedBearingUpdateRemovesTheFirstStepLinearisationErr
   EXPECT_LT(miss[1], 0.05 * sigma_b);
 }
 
+TEST(RelativeNavFilter, StereoIsRefusedWhereItsFirstOrderModelFails) {
+  // At 36.7 km (paper 002) one frame's depth sigma is 1.5 x the depth: step 2 says out_of_range
+  // and leaves the state alone even for a pair that triangulates; at 100 m (0.4 %) it is used.
+  auto cfg = formation_config();
+  const Vec6<double> far = (Vec6<double>() << 36700, 40, -20, 0, 0, 0).finished();
+  auto f = started(cfg, far);
+  Vec2<double> l, r;
+  project(cfg, far.head<3>(), l, r);
+  r(0) -= 0.5;  // a pair that triangulates (disparity 0.96 px)
+  const Vec6<double> x = f.x();
+  EXPECT_EQ(f.update_stereo(l, r), Status::kOutOfRange);
+  EXPECT_EQ(f.x(), x);
+  const Vec6<double> near = (Vec6<double>() << 100, 2, -1, 0, 0, 0).finished();
+  auto g = started(cfg, near);
+  project(cfg, near.head<3>(), l, r);
+  EXPECT_EQ(g.update_stereo(l, r), Status::kOk);
+}
+
 TEST(RelativeNavFilter, FloatInstantiationRuns) {
   RelativeNavConfig<float> c;
   c.camera.focal_px = 16891.9f;

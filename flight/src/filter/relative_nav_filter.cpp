@@ -45,6 +45,7 @@ Status RelativeNavConfig<S>::validate() const {
       !positive(gate_bearing_chi2) || !positive(gate_depth_chi2) || !positive(gate_stereo_chi2))
     return Status::kInvalidArgument;
   if (!(accel_psd >= S(0)) || !is_finite(accel_psd) || !all_finite(r_camera_C)) return Status::kInvalidArgument;
+  if (!positive(max_depth_rel_sigma)) return Status::kInvalidArgument;
   if (bearing_iterations < 1 || bearing_iterations > cap::kMaxFilterIterations) return Status::kInvalidArgument;
   if (stereo_model != StereoModel::kDecorrelated && stereo_model != StereoModel::kIndependent)
     return Status::kInvalidArgument;
@@ -261,6 +262,9 @@ Status RelativeNavFilter<S>::update_stereo(const Vec2<S>& uv_left_px, const Vec2
   const Vec3<S> r_C = predicted_r_TC_C();
   const S xh = r_C(0);
   if (!(xh > S(0))) return info_.last_stereo = Status::kOutOfRange;
+  // Validity of the first-order stereo model (eq 3): one frame's relative depth sigma at the estimate.
+  const S sd = std::sqrt(cfg_.pixel_sigma_px * cfg_.pixel_sigma_px + cfg_.match_sigma_px * cfg_.match_sigma_px);
+  if (xh * sd / (c.focal_px * c.baseline_m) > cfg_.max_depth_rel_sigma) return info_.last_stereo = Status::kOutOfRange;
   // Pixels of the estimate and the Jacobian of eq 1 there; pixel covariance diag(sp^2, sp^2, sm^2).
   const Vec2<S> uv_hat(c.cx_px + c.focal_px * r_C(1) / xh, c.cy_px + c.focal_px * r_C(2) / xh);
   const S p_hat = c.focal_px * c.baseline_m / xh;

@@ -317,7 +317,7 @@ def build_summary(store, cfg, chash: str) -> dict:
         "measurements": {"steps": int(t.size), "bearing_rejected": int((a["status"] == 10).sum()),
                          "bearing_failed": int(((a["status"] != 0) & (a["status"] != 10)).sum()),
                          "stereo_accepted": int(stereo_ok.sum()), "stereo_rejected": int((a["stereo_status"] == 10).sum()),
-                         "stereo_not_triangulated": int(np.isin(a["stereo_status"], (3, 4)).sum()),
+                         "stereo_out_of_range": int(np.isin(a["stereo_status"], (3, 4)).sum()),
                          "stereo_status_counts": {str(int(s)): int((a["stereo_status"] == s).sum())
                                                   for s in np.unique(a["stereo_status"])},
                          "disparity_px_at_t0": _r(float(a["disparity_px"][0, 0]))},

@@ -57,6 +57,12 @@ struct RelativeNavConfig {
   /// cap::kMaxFilterIterations. A 7 m prior at 100 m is a 4 deg pointing error: one linearisation
   /// leaves a second-order error of ~0.5 m that the updated covariance (mm) does not cover.
   std::uint32_t bearing_iterations = 5;
+  /// Largest one-frame relative depth sigma (eq 3 at the estimated depth, x sigma_d / (f B), sigma_d
+  /// the disparity noise) at which step 2 is used. Beyond it the first-order stereo model is not
+  /// valid -- at 36.7 km with a 0.46 px disparity, p can be negative and the pairs that still
+  /// triangulate (p >= 0.5 px) are a biased subset -- so update_stereo returns kOutOfRange and the
+  /// filter relies on the line of sight and the dynamics.
+  S max_depth_rel_sigma = S(0.1);
   StereoModel stereo_model = StereoModel::kDecorrelated;
   Vec3<S> r_camera_C = Vec3<S>::Zero();  //!< [m] left camera relative to the chief's reference point (paper's X_i), C
   Status validate() const;
