@@ -80,8 +80,11 @@ static bool start_nav(RelativeNavFilter<S>& f) {
   c.camera.baseline_m = S(1);
   Vec6<S> x0;
   x0 << S(100), S(2), S(-1), S(0), S(0), S(0);
-  return ok(f.configure(c)) && ok(f.initialise(x0, Mat6<S>::Identity(), Vec3<S>(S(1.2e7), S(-1.4e7), S(7e6)),
-                                               Vec3<S>(S(2500), S(2800), S(1400)), Mat3<S>::Identity()));
+  const Status a = f.configure(c);
+  const Status b = f.initialise(x0, Mat6<S>::Identity(), Vec3<S>(S(1.2e7), S(-1.4e7), S(7e6)),
+                                Vec3<S>(S(2500), S(2800), S(1400)), Mat3<S>::Identity());
+  if (!ok(a) || !ok(b)) std::printf("noalloc: filter set-up failed: %s, %s\n", to_string(a), to_string(b));
+  return ok(a) && ok(b);
 }
 
 // One filter epoch on the pixels of a target near (100, 2, -1) m, with bad input every 50 steps.
