@@ -10,6 +10,7 @@ pybind11_add_module(flight MODULE
   bind_tracker.cpp
   bind_app.cpp  # the flight pipeline of stereonav-fsw (issue 9)
   bind_mono.cpp
+  bind_filter.cpp
 )
 target_link_libraries(flight PRIVATE stereonav_core)
 target_compile_definitions(flight PRIVATE STEREONAV_VERSION="${PROJECT_VERSION}")

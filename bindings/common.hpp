@@ -98,6 +98,7 @@ void bind_mono(py::module_& m);
 #ifdef STEREONAV_HAVE_VISION
 void bind_vision(py::module_& m);  // the OpenCV front-end (STEREONAV_BUILD_VISION)
 #endif
+void bind_filter(py::module_& m);
 
 }  // namespace py_bind
 }  // namespace stereonav

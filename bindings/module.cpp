@@ -38,4 +38,5 @@ PYBIND11_MODULE(flight, m) {
 #ifdef STEREONAV_HAVE_VISION
   py_bind::bind_vision(m);
 #endif
+  py_bind::bind_filter(m);
 }

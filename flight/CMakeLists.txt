@@ -11,6 +11,7 @@ set(STEREONAV_CORE_SOURCES
   src/io/space_packet.cpp
   src/app/pipeline.cpp
   src/estimation/mono_pose.cpp
+  src/filter/relative_nav_filter.cpp
 )
 
 add_library(stereonav_core STATIC ${STEREONAV_CORE_SOURCES})

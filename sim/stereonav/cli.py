@@ -108,6 +108,9 @@ def _cmd_frontend_accuracy(args: argparse.Namespace) -> int:
     print(markdown_table(res["bins"]))
     print(f"written: {args.out}/frontend_accuracy.json, {args.out}/frontend_accuracy.png")
     return 0
+def _cmd_fig3(args: argparse.Namespace) -> int:
+    from stereonav.fig3 import main as fig3_main
+    return fig3_main(args.out, args.samples, args.seed)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -190,6 +193,12 @@ def build_parser() -> argparse.ArgumentParser:
     fa.add_argument("--frames", type=int, default=8, help="frames per trial (default 8)")
     fa.add_argument("--no-progress", action="store_true", help="no progress bar")
     fa.set_defaults(func=_cmd_frontend_accuracy)
+    g = sub.add_parser("fig3", help="paper 002's Fig. 3 (stereo depth error vs range, eq 3 beside Monte Carlo) and "
+                       "the filter's reach against range")
+    g.add_argument("--out", default="docs/results/formation", help="output directory (default: docs/results/formation)")
+    g.add_argument("--samples", type=int, default=4000, help="noisy pixel pairs per range (default 4000)")
+    g.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    g.set_defaults(func=_cmd_fig3)
     return p
 
 

@@ -22,6 +22,7 @@ add_executable(stereonav_tests
   test_packets.cpp   # issue 9: packet codec and framer
   test_pipeline.cpp  # issue 9: the stereonav-fsw pipeline
   test_mono_pose.cpp
+  test_relative_nav_filter.cpp
 )
 target_include_directories(stereonav_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stereonav_tests PRIVATE stereonav_core gtest gtest_main)

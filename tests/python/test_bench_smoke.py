@@ -89,3 +89,10 @@ def test_frontend_vs_cv2_tiny():
             assert _finite(r[side]["ms"]) and r[side]["ms"] > 0
             assert 0.0 <= r[side]["inlier_ratio"] <= 1.0 and r[side]["count_median"] > 0
         assert _finite(r["ratio_cv2_over_flight"]) and r["ratio_cv2_over_flight"] > 0
+def test_filter_vs_filterpy_tiny():
+    (r,) = _run("bench_filter_vs_filterpy.py")
+    assert r["bench"] == "filter_vs_filterpy"
+    for k in ("flight", "filterpy", "filterpy_F"):
+        assert _finite(r[k]["time_per_step_s"]) and r[k]["time_per_step_s"] > 0
+    assert _finite(r["filterpy"]["speed_ratio"])
+    assert r["max_rel_diff_x"] < 1e-9 and r["max_rel_diff_P"] < 1e-9

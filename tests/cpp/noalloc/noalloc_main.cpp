@@ -8,6 +8,7 @@
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <new>
 
 #include "stereonav/estimation/motion_estimator.hpp"
@@ -17,6 +18,7 @@
 #include "stereonav/io/byte_order.hpp"
 #include "stereonav/estimation/mono_pose.hpp"
 #include "stereonav/math/krylov.hpp"
+#include "stereonav/filter/relative_nav_filter.hpp"
 #include "support/synthetic_pairs.hpp"
 
 extern "C" {
@@ -110,6 +112,39 @@ static MonoPoseEstimator<float> g_mono;
 static MonoPoseResult<float> g_mono_res;
 static Vec3<float> g_markers[8];
 static Vec2<float> g_mono_uv[8];
+// The relative-navigation filter of paper 002 (double and float), 100 m from its target.
+static RelativeNavFilter<double> g_nav;
+static RelativeNavFilter<float> g_nav_f;
+
+template <typename S>
+static bool start_nav(RelativeNavFilter<S>& f) {
+  RelativeNavConfig<S> c;
+  c.camera.focal_px = S(16891.9);
+  c.camera.cx_px = S(1023.5);
+  c.camera.cy_px = S(1023.5);
+  c.camera.baseline_m = S(1);
+  Vec6<S> x0;
+  x0 << S(100), S(2), S(-1), S(0), S(0), S(0);
+  const Status a = f.configure(c);
+  const Status b = f.initialise(x0, Mat6<S>::Identity(), Vec3<S>(S(1.2e7), S(-1.4e7), S(7e6)),
+                                Vec3<S>(S(2500), S(2800), S(1400)), Mat3<S>::Identity());
+  if (!ok(a) || !ok(b)) std::printf("noalloc: filter set-up failed: %s, %s\n", to_string(a), to_string(b));
+  return ok(a) && ok(b);
+
+// One filter epoch on the pixels of a target near (100, 2, -1) m, with bad input every 50 steps.
+template <typename S>
+static int nav_step(RelativeNavFilter<S>& f, int k, Prng& rng) {
+  const S fpx = S(16891.9), x = S(100), y = S(2) + S(0.001) * S(k), z = S(-1);
+  Vec2<S> l(S(1023.5) + fpx * y / x + S(0.5) * rng.normal<S>(), S(1023.5) + fpx * z / x + S(0.5) * rng.normal<S>());
+  Vec2<S> r(l(0) - fpx / x + S(0.5) * rng.normal<S>(), l(1));
+  int good = ok(f.predict(S(1)));
+  good += ok(f.update_bearing(l));
+  good += ok(f.update_stereo(l, r));
+  if (k % 50 == 0) {  // bad time, non-finite pixels, an outlier: statuses, no allocation
+    (void)f.predict(S(-1));
+    (void)f.update_bearing(Vec2<S>(std::numeric_limits<S>::quiet_NaN(), S(0)));
+    (void)f.update_bearing(l + Vec2<S>(S(1e5), S(0)));
+  return good == 3;
 
 int main() {
   // Initialisation (allowed to allocate, though nothing here does).
@@ -126,7 +161,8 @@ int main() {
   camf.cy_px = 1024.0f;
   camf.baseline_m = 0.3f;
   if (!ok(g_fast.configure(bench::debris_camera(), cfg)) || !ok(g_paper.configure(bench::debris_camera(), paper)) ||
-      !ok(g_fast_f.configure(camf, EstimatorConfig<float>())) || !ok(g_tracker.configure(TrackerConfig<double>())))
+      !ok(g_fast_f.configure(camf, EstimatorConfig<float>())) || !ok(g_tracker.configure(TrackerConfig<double>())) ||
+      !start_nav(g_nav) || !start_nav(g_nav_f))
     return 2;
   MonoCamera<float> monocam;
   monocam.focal_px = 1090.9f;
@@ -191,8 +227,9 @@ int main() {
   // From here on, nothing may allocate.
   Eigen::internal::set_is_malloc_allowed(false);
   const int frames = 2000;
-  int good = 0;
+  int good = 0, nav_good = 0;
   for (int k = 0; k < frames; ++k) {
+    nav_good += nav_step(g_nav, k, rng) + nav_step(g_nav_f, k, rng);
     const double range = 80.0 - 75.0 * k / frames;  // the approach, 80 m -> 5 m
     const double w = (k % 3 == 0) ? 0.25 : ((k % 3 == 1) ? 0.5 : 0.75);
     bench::make_pair(rng, range, 60, w, g_pair);
@@ -248,5 +285,8 @@ int main() {
   const bool pipeline_ok = pc.frames_received == frames / 10 - frames / 100 && pc.frames_ok > pc.frames_received * 9 / 10 &&
                            pc.packets_rejected == static_cast<std::uint32_t>(frames / 100);
   std::printf("noalloc: %d mono-pose frames estimated\n", mono_good);
-  return (n == 0 && good > frames * 9 / 10 && pipeline_ok && mono_good == frames / 10) ? 0 : 1;
+  std::printf("noalloc: %d/%d filter epochs\n", nav_good, 2 * frames);
+  return (n == 0 && good > frames * 9 / 10 && pipeline_ok && mono_good == frames / 10 && nav_good > 2 * frames * 9 / 10)
+             ? 0
+             : 1;
 }

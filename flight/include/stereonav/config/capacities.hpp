@@ -58,5 +58,11 @@ constexpr std::size_t kMaxPatchHalfPx = 10;
 /// Disparity search window width [px] (candidates per stereo match).
 constexpr std::size_t kMaxDisparitySearchPx = 1024;
 
+// --- Relative-navigation filter (paper 002, flight/include/stereonav/filter/) ---
+/// Substeps of one RelativeNavFilter::predict (each at most max_substep_s long, G at its midpoint).
+constexpr std::size_t kMaxFilterSubsteps = 64;
+/// Gauss-Newton iterations of the filter's line-of-sight update (iterated EKF).
+constexpr std::size_t kMaxFilterIterations = 10;
+
 }  // namespace cap
 }  // namespace stereonav
