@@ -149,7 +149,7 @@ Status MotionTracker<S>::update(const EstimateResult<S>& inc, S t_s) {
         const Mat3<S> IK = Mat3<S>::Identity() - Kg;
         st_.omega_TC_C += Kg * y;
         st_.omega_cov = IK * st_.omega_cov * IK.transpose() + Kg * R * Kg.transpose();  // Joseph form
-        st_.omega_cov = (st_.omega_cov + st_.omega_cov.transpose()) * S(0.5);
+        st_.omega_cov = ((st_.omega_cov + st_.omega_cov.transpose()) * S(0.5)).eval();  // eval: no aliasing
         st_.rate_initialised = true;
         ++st_.accepted;
         incr = inc.sigma;
@@ -181,7 +181,7 @@ Status MotionTracker<S>::update(const EstimateResult<S>& inc, S t_s) {
           H.template leftCols<3>() = Mat3<S>::Identity();
           const Mat6<S> IKH = Mat6<S>::Identity() - Kc * H;
           st_.centroid_cov = IKH * st_.centroid_cov * IKH.transpose() + Kc * Rc * Kc.transpose();
-          st_.centroid_cov = (st_.centroid_cov + st_.centroid_cov.transpose()) * S(0.5);
+          st_.centroid_cov = ((st_.centroid_cov + st_.centroid_cov.transpose()) * S(0.5)).eval();  // eval: no aliasing
         }
       }
     }
