@@ -130,6 +130,7 @@ static bool start_nav(RelativeNavFilter<S>& f) {
                                 Vec3<S>(S(2500), S(2800), S(1400)), Mat3<S>::Identity());
   if (!ok(a) || !ok(b)) std::printf("noalloc: filter set-up failed: %s, %s\n", to_string(a), to_string(b));
   return ok(a) && ok(b);
+}
 
 // One filter epoch on the pixels of a target near (100, 2, -1) m, with bad input every 50 steps.
 template <typename S>
@@ -144,7 +145,9 @@ static int nav_step(RelativeNavFilter<S>& f, int k, Prng& rng) {
     (void)f.predict(S(-1));
     (void)f.update_bearing(Vec2<S>(std::numeric_limits<S>::quiet_NaN(), S(0)));
     (void)f.update_bearing(l + Vec2<S>(S(1e5), S(0)));
+  }
   return good == 3;
+}
 
 int main() {
   // Initialisation (allowed to allocate, though nothing here does).
