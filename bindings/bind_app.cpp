@@ -113,10 +113,13 @@ void bind_app(py::module_& m) {
     tc["SET_MODE"] = static_cast<int>(io::TcApid::kSetMode);
     tc["REQUEST_HK"] = static_cast<int>(io::TcApid::kRequestHk);
     tc["FRAME"] = static_cast<int>(io::TcApid::kFrame);
+    tc["MONO_CONFIGURE"] = static_cast<int>(io::TcApid::kMonoConfigure);
+    tc["MONO_FRAME"] = static_cast<int>(io::TcApid::kMonoFrame);
     tm["ESTIMATE"] = static_cast<int>(io::TmApid::kEstimate);
     tm["EVENT"] = static_cast<int>(io::TmApid::kEvent);
     tm["CYCLES"] = static_cast<int>(io::TmApid::kCycles);
     tm["HOUSEKEEPING"] = static_cast<int>(io::TmApid::kHousekeeping);
+    tm["MONO_ESTIMATE"] = static_cast<int>(io::TmApid::kMonoEstimate);
     pl["CONFIGURE"] = io::kConfigurePayload;
     pl["FRAME_HEADER"] = io::kFrameHeaderPayload;
     pl["FRAME_ROW"] = io::kFrameRowBytes;
@@ -124,6 +127,11 @@ void bind_app(py::module_& m) {
     pl["EVENT"] = io::kEventPayload;
     pl["CYCLES"] = io::kCyclesPayload;
     pl["HOUSEKEEPING"] = io::kHousekeepingPayload;
+    pl["MONO_CONFIGURE_HEADER"] = io::kMonoConfigureHeaderPayload;
+    pl["MONO_MARKER"] = io::kMonoMarkerBytes;
+    pl["MONO_FRAME_HEADER"] = io::kMonoFrameHeaderPayload;
+    pl["MONO_ROW"] = io::kMonoRowBytes;
+    pl["MONO_ESTIMATE"] = io::kMonoEstimatePayload;
     d["tc_apid"] = tc;
     d["tm_apid"] = tm;
     d["payload_bytes"] = pl;
@@ -136,7 +144,7 @@ void bind_app(py::module_& m) {
         {"BAD_PARAMETER", io::EventCode::kBadParameter}, {"GARBAGE", io::EventCode::kGarbage},
         {"BAD_CRC", io::EventCode::kBadCrc}, {"BAD_LENGTH", io::EventCode::kBadLength},
         {"UNKNOWN_APID", io::EventCode::kUnknownApid}, {"TRUNCATED", io::EventCode::kTruncated},
-        {"BAD_HEADER", io::EventCode::kBadHeader}};
+        {"BAD_HEADER", io::EventCode::kBadHeader}, {"MODE_MISMATCH", io::EventCode::kModeMismatch}};
     for (const auto& c : codes) ev[c.first] = static_cast<int>(c.second);
     d["events"] = ev;
     return d;

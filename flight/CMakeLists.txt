@@ -10,6 +10,7 @@ set(STEREONAV_CORE_SOURCES
   src/io/crc16.cpp
   src/io/space_packet.cpp
   src/app/pipeline.cpp
+  src/app/pipeline_mono.cpp  # issue 9: the MONO_POSE slot
   src/estimation/mono_pose.cpp
 )
 

@@ -21,6 +21,7 @@ add_executable(stereonav_tests
   test_cycles.cpp
   test_packets.cpp   # issue 9: packet codec and framer
   test_pipeline.cpp  # issue 9: the stereonav-fsw pipeline
+  test_pipeline_mono.cpp  # issue 9: the MONO_POSE mode of the pipeline
   test_mono_pose.cpp
 )
 target_include_directories(stereonav_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -183,7 +183,7 @@ TEST(Pipeline, BadPacketsAndCommandsAreAnsweredByEventsAndTheLinkKeepsWorking) {
   put_f64(badcfg.data() + 24, -0.3);                                       // negative baseline
   add(packet(0x010, 1, badcfg));                                           // CONFIG_REJECTED (camera)
   add(packet(0x012, 0, Bytes{2}));                                         // MODE_UNAVAILABLE (filter)
-  add(packet(0x012, 1, Bytes{3}));                                         // MODE_UNAVAILABLE (mono pose)
+  add(packet(0x012, 1, Bytes{2}));                                         // MODE_UNAVAILABLE (filter, again)
   add(packet(0x012, 2, Bytes{9}));                                         // BAD_PARAMETER
   add(packet(0x012, 3, Bytes{1, 0}));                                      // BAD_LENGTH (2-byte SET_MODE)
   add(packet(0x055, 0, Bytes{1, 2, 3}));                                   // UNKNOWN_APID

@@ -21,8 +21,10 @@ std::size_t tc_slot(std::uint16_t apid) {
     case TcApid::kSetMode: return 2;
     case TcApid::kRequestHk: return 3;
     case TcApid::kFrame: return 4;
+    case TcApid::kMonoConfigure: return 5;
+    case TcApid::kMonoFrame: return 6;
   }
-  return 5;
+  return 7;
 }
 
 /// Expected payload length of a known telecommand (FRAME: from its landmark count).
@@ -34,6 +36,11 @@ bool payload_length_ok(std::uint16_t apid, const std::uint8_t* p, std::size_t n)
     case TcApid::kRequestHk: return n == kRequestHkPayload;
     case TcApid::kFrame:
       return n >= kFrameHeaderPayload && n == kFrameHeaderPayload + kFrameRowBytes * get_u16(p + 12);
+    case TcApid::kMonoConfigure:
+      return n >= kMonoConfigureHeaderPayload &&
+             n == kMonoConfigureHeaderPayload + kMonoMarkerBytes * get_u16(p + 228);
+    case TcApid::kMonoFrame:
+      return n >= kMonoFrameHeaderPayload && n == kMonoFrameHeaderPayload + kMonoRowBytes * get_u16(p + 12);
   }
   return false;
 }
@@ -159,6 +166,8 @@ void Pipeline<S>::dispatch(const PrimaryHeader& h, const std::uint8_t* p, std::s
       emit_cycles();
       return;
     case TcApid::kFrame: run_frame(h, p, n, t0); return;
+    case TcApid::kMonoConfigure: tc_mono_configure(h, p); return;
+    case TcApid::kMonoFrame: run_mono_frame(h, p, n, t0); return;
   }
 }
 
@@ -223,6 +232,7 @@ void Pipeline<S>::tc_reset(const PrimaryHeader& h) {
     estimator_.reset();
     tracker_.reset();
   }
+  reset_mono_chain();
   last_estimate_status_ = last_tracker_status_ = Status::kNotInitialised;
   emit_event(EventCode::kResetDone, Severity::kInfo, Status::kOk, h.apid, h.seq_count, 0);
 }
@@ -235,8 +245,11 @@ void Pipeline<S>::tc_set_mode(const PrimaryHeader& h, const std::uint8_t* p) {
       mode_ = Mode::kStereoMotion;
       emit_event(EventCode::kModeChanged, Severity::kInfo, Status::kOk, h.apid, h.seq_count, m);
       return;
+    case static_cast<std::uint8_t>(Mode::kMonoPose):  // frames: MONO_FRAME (pipeline_mono.cpp)
+      mode_ = Mode::kMonoPose;
+      emit_event(EventCode::kModeChanged, Severity::kInfo, Status::kOk, h.apid, h.seq_count, m);
+      return;
     case static_cast<std::uint8_t>(Mode::kFilter):    // reserved until RelativeNavFilter lands
-    case static_cast<std::uint8_t>(Mode::kMonoPose):  // reserved until the mono pose estimator lands
       emit_event(EventCode::kModeUnavailable, Severity::kWarning, Status::kInvalidArgument, h.apid, h.seq_count, m);
       return;
     default:
@@ -249,7 +262,10 @@ template <typename S>
 void Pipeline<S>::run_frame(const PrimaryHeader& h, const std::uint8_t* p, std::size_t n, std::uint64_t t0) {
   ++counters_.frames_received;
   const std::size_t count = (n - kFrameHeaderPayload) / kFrameRowBytes;
-  if (!configured_) {
+  if (mode_ == Mode::kMonoPose) {  // a stereo frame in mono mode: MONO_FRAME expected
+    emit_event(EventCode::kModeMismatch, Severity::kWarning, Status::kInvalidArgument, h.apid, h.seq_count,
+               static_cast<std::uint32_t>(mode_));
+  } else if (!configured_) {
     emit_event(EventCode::kNotConfigured, Severity::kWarning, Status::kNotInitialised, h.apid, h.seq_count,
                static_cast<std::uint32_t>(count));
   } else if (count > cap::kMaxLandmarks) {
@@ -259,7 +275,7 @@ void Pipeline<S>::run_frame(const PrimaryHeader& h, const std::uint8_t* p, std::
     switch (mode_) {
       case Mode::kStereoMotion: run_stereo_motion(p, count, t0); break;
       case Mode::kFilter:
-      case Mode::kMonoPose:
+      case Mode::kMonoPose:  // handled above; kept so that every mode has a case
         emit_event(EventCode::kModeUnavailable, Severity::kWarning, Status::kInvalidArgument, h.apid, h.seq_count,
                    static_cast<std::uint32_t>(mode_));
         break;

@@ -22,13 +22,15 @@ CRC_BYTES = 2
 MAX_PACKET_BYTES = 16408
 SEQ_MODULO = 16384
 
-TC_APID = {"CONFIGURE": 0x010, "RESET": 0x011, "SET_MODE": 0x012, "REQUEST_HK": 0x013, "FRAME": 0x020}
-TM_APID = {"ESTIMATE": 0x100, "EVENT": 0x101, "CYCLES": 0x102, "HOUSEKEEPING": 0x103}
+TC_APID = {"CONFIGURE": 0x010, "RESET": 0x011, "SET_MODE": 0x012, "REQUEST_HK": 0x013, "FRAME": 0x020,
+           "MONO_CONFIGURE": 0x014, "MONO_FRAME": 0x021}
+TM_APID = {"ESTIMATE": 0x100, "EVENT": 0x101, "CYCLES": 0x102, "HOUSEKEEPING": 0x103, "MONO_ESTIMATE": 0x104}
 TM_NAME = {v: k for k, v in TM_APID.items()}
 MODES = {"STEREO_MOTION": 1, "FILTER": 2, "MONO_POSE": 3}
 EVENTS = {"BOOT": 1, "CONFIGURED": 2, "CONFIG_REJECTED": 3, "RESET_DONE": 4, "MODE_CHANGED": 5,
           "MODE_UNAVAILABLE": 6, "NOT_CONFIGURED": 7, "FRAME_REJECTED": 8, "BAD_PARAMETER": 9, "GARBAGE": 10,
-          "BAD_CRC": 11, "BAD_LENGTH": 12, "UNKNOWN_APID": 13, "TRUNCATED": 14, "BAD_HEADER": 15}
+          "BAD_CRC": 11, "BAD_LENGTH": 12, "UNKNOWN_APID": 13, "TRUNCATED": 14, "BAD_HEADER": 15,
+          "MODE_MISMATCH": 16}
 EVENT_NAME = {v: k for k, v in EVENTS.items()}
 STAGES = ("decode", "estimate", "track", "encode", "frame")
 
@@ -39,6 +41,11 @@ _HK = struct.Struct(">BBBBIIIIIIIHH")                   # 36
 _CYCLES_HEAD = struct.Struct(">BBH")
 _CYCLES_STAGE = struct.Struct(">QQQQ")
 _EST_HEAD = struct.Struct(">IdBBBBIIId")                # 36, then 67 f64
+_MONO_CONFIGURE = struct.Struct(">dddIIddBBBBdddQ3dd3d3ddI3dB3x3dHH")  # 232, then 24 per marker
+_MONO_FRAME_HEADER = struct.Struct(">IdHH")                             # 16, then 17 per marker
+_MONO_ROW = np.dtype([("u", ">f8"), ("v", ">f8"), ("visible", "u1")])  # 17
+_MONO_EST_HEAD = struct.Struct(">IdBBBBIIII")                           # 32, then 27 f64
+assert _MONO_CONFIGURE.size == 232 and _MONO_ROW.itemsize == 17 and _MONO_EST_HEAD.size == 32
 assert _CONFIGURE.size == 124 and _EVENT.size == 12 and _HK.size == 36 and _EST_HEAD.size == 36
 
 
@@ -95,6 +102,58 @@ def space_packet(apid: int, seq: int, payload: bytes, *, packet_type: PacketType
     return bytes(body)
 
 
+@dataclasses.dataclass
+class MonoConfig:
+    """Contents of the MONO_CONFIGURE telecommand (docs/packets.md): camera, marker points in the
+    body frame, DE settings and the rigid-body parameters of the dynamics prior."""
+    focal_px: float
+    cx_px: float
+    cy_px: float
+    markers_B: np.ndarray  # (N, 3) [m], 3 <= N <= 64
+    inertia_kgm2: tuple = (1.0, 1.0, 1.0)
+    dt_s: float = 0.1
+    gg_rate2_s2: float = 0.0
+    r_hat_C: tuple = (0.0, 1.0, 0.0)
+    omega_CN_C: tuple = (0.0, 0.0, 0.0)
+    omega0_TN_T: tuple = (0.0, 0.0, 0.0)
+    prior0_rad: tuple | None = None
+    use_prior: bool = True
+    rk4_steps: int = 4
+    de_population: int = 30
+    de_generations: int = 100
+    de_F: float = 0.7
+    de_CR: float = 0.9
+    strategy: str = "rand1bin"
+    position: str = "ls"
+    refine: bool = True
+    prior_half_width_rad: float = 0.0872664626
+    target_rms_px: float = 0.0
+    min_depth_m: float = 0.01
+    seed: int = 1
+
+    def payload(self) -> bytes:
+        m = np.ascontiguousarray(self.markers_B, dtype=np.float64).reshape(-1, 3)
+        head = _MONO_CONFIGURE.pack(
+            self.focal_px, self.cx_px, self.cy_px, self.de_population, self.de_generations, self.de_F, self.de_CR,
+            {"rand1bin": 0, "best1bin": 1}[self.strategy], {"ls": 0, "eq6": 1}[self.position], int(bool(self.refine)),
+            int(bool(self.use_prior)), self.prior_half_width_rad, self.target_rms_px, self.min_depth_m,
+            int(self.seed), *map(float, self.inertia_kgm2), float(self.gg_rate2_s2), *map(float, self.r_hat_C),
+            *map(float, self.omega_CN_C), float(self.dt_s), int(self.rk4_steps), *map(float, self.omega0_TN_T),
+            int(self.prior0_rad is not None), *map(float, self.prior0_rad if self.prior0_rad is not None else (0, 0, 0)),
+            m.shape[0], 0)
+        return head + m.astype(">f8").tobytes()
+
+
+def mono_frame_payload(frame_id: int, t_s: float, uv: np.ndarray, visible: np.ndarray | None = None) -> bytes:
+    """MONO_FRAME payload: id, time [s], marker count, then per marker u, v [px] (f64) and a
+    visibility byte (1 seen, 0 not), in MONO_CONFIGURE's marker order."""
+    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    rows = np.zeros(uv.shape[0], _MONO_ROW)
+    rows["u"], rows["v"] = uv[:, 0], uv[:, 1]
+    rows["visible"] = 1 if visible is None else np.asarray(visible, bool).astype(np.uint8)
+    return _MONO_FRAME_HEADER.pack(int(frame_id), float(t_s), uv.shape[0], 0) + rows.tobytes()
+
+
 class TcEncoder:
     """Telecommands with one 14-bit sequence count per APID, each returned as ASM + packet."""
 
@@ -124,6 +183,12 @@ class TcEncoder:
 
     def frame(self, frame_id: int, t_s: float, rows: np.ndarray) -> bytes:
         return self.framed(TC_APID["FRAME"], frame_payload(frame_id, t_s, rows))
+
+    def mono_configure(self, cfg: MonoConfig) -> bytes:
+        return self.framed(TC_APID["MONO_CONFIGURE"], cfg.payload())
+
+    def mono_frame(self, frame_id: int, t_s: float, uv: np.ndarray, visible: np.ndarray | None = None) -> bytes:
+        return self.framed(TC_APID["MONO_FRAME"], mono_frame_payload(frame_id, t_s, uv, visible))
 
 
 def frame_payload(frame_id: int, t_s: float, rows: np.ndarray) -> bytes:
@@ -199,6 +264,23 @@ def decode_payload(apid: int, p: bytes) -> dict:
                 "rms_residual_px": rms, "sigma": sigma, "r_c": r_c, "covariance": _sym(cov, 6), "omega_TC_C": omega,
                 "omega_cov": _sym(ocov, 3), "sigma_acc": sacc, "r_centroid_C": rcen, "v_centroid_C": vcen,
                 "centroid_cov": _sym(ccov, 6), "confidence": d[0]}
+    if name == "MONO_ESTIMATE":
+        if len(p) != 248:
+            raise ValueError(f"MONO_ESTIMATE payload of {len(p)} bytes")
+        fid, t_s, mode, st, flags, _, gens, evals, used, riters = _MONO_EST_HEAD.unpack_from(p)
+        d = list(struct.unpack_from(">27d", p, _MONO_EST_HEAD.size))
+        kry, d = _vec(d, 3)
+        dcm, d = d[:9], d[9:]
+        r, d = _vec(d, 3)
+        r6, d = _vec(d, 3)
+        rls, d = _vec(d, 3)
+        cost, cost_de, rms = d[:3]
+        nxt, _ = _vec(d[3:], 3)
+        return {"frame_id": fid, "t_s": t_s, "mode": mode, "status": st, "used_prior": bool(flags & 1),
+                "eq6_ok": bool(flags & 2), "predicted": bool(flags & 4), "have_next_prior": bool(flags & 8),
+                "generations": gens, "evaluations": evals, "markers_used": used, "refine_iterations": riters,
+                "krylov_rad": kry, "dcm_TC": np.reshape(dcm, (3, 3)).tolist(), "r_TC_C": r, "r_TC_C_eq6": r6,
+                "r_TC_C_ls": rls, "cost_px": cost, "cost_de_px": cost_de, "rms_px": rms, "next_prior_rad": nxt}
     raise ValueError(f"unknown telemetry APID 0x{apid:03x}")
 
 

@@ -8,7 +8,7 @@
 // Components are member slots selected by the mode telecommand:
 //   Mode::kStereoMotion  estimator_ + tracker_ (paper 000)                 implemented
 //   Mode::kFilter        RelativeNavFilter (paper 002), flight/filter/     reserved: kModeUnavailable
-//   Mode::kMonoPose      monocular pose (paper 001), flight/estimation/    reserved: kModeUnavailable
+//   Mode::kMonoPose      mono_ + the rigid-body prior (paper 001)        implemented (pipeline_mono.cpp)
 // Adding one: a member here, a case in Pipeline::run_frame and in Pipeline::tc_set_mode.
 #pragma once
 
@@ -19,8 +19,10 @@
 #include "stereonav/config/capacities.hpp"
 #include "stereonav/core/status.hpp"
 #include "stereonav/core/types.hpp"
+#include "stereonav/dynamics/rigid_body.hpp"
 #include "stereonav/estimation/motion_estimator.hpp"
 #include "stereonav/estimation/motion_tracker.hpp"
+#include "stereonav/estimation/mono_pose.hpp"
 #include "stereonav/geometry/stereo_camera.hpp"
 #include "stereonav/io/packet_defs.hpp"
 #include "stereonav/io/space_packet.hpp"
@@ -68,6 +70,8 @@ class Pipeline {
   const StageCycles& cycles() const { return cycles_; }
   const TrackerState<S>& tracker_state() const { return tracker_.state(); }
   const EstimateResult<S>& last_result() const { return result_; }
+  bool mono_configured() const { return mono_configured_; }
+  const MonoPoseResult<S>& last_mono_result() const { return mono_result_; }
 
  private:
   void drain(bool end_of_stream);
@@ -79,6 +83,10 @@ class Pipeline {
   void tc_set_mode(const io::PrimaryHeader& h, const std::uint8_t* p);
   void run_frame(const io::PrimaryHeader& h, const std::uint8_t* p, std::size_t n, std::uint64_t t0);
   void run_stereo_motion(const std::uint8_t* p, std::size_t count, std::uint64_t t0);
+  // Mono pose slot (paper 001), pipeline_mono.cpp.
+  void tc_mono_configure(const io::PrimaryHeader& h, const std::uint8_t* p);
+  void run_mono_frame(const io::PrimaryHeader& h, const std::uint8_t* p, std::size_t n, std::uint64_t t0);
+  void reset_mono_chain();
   void emit_housekeeping();
   void emit_cycles();
   void emit_event(io::EventCode code, io::Severity sev, Status status, std::uint16_t apid, std::uint16_t seq,
@@ -105,11 +113,34 @@ class Pipeline {
   Status last_estimate_status_ = Status::kNotInitialised;
   Status last_tracker_status_ = Status::kNotInitialised;
 
+  // Mono pose slot (MONO_CONFIGURE, MONO_FRAME): the estimator, its configuration (kept for
+  // RESET, which re-configures it) and the dynamics prior chain of estimate_separation.
+  MonoPoseEstimator<S> mono_;
+  MonoCamera<S> mono_cam_;
+  MonoPoseConfig<S> mono_cfg_;
+  Vec3<S> mono_markers_[cap::kMaxMarkers];     //!< [m] marker points in T, as configured
+  Vec3<S> mono_rx_markers_[cap::kMaxMarkers];  //!< [m] markers of a MONO_CONFIGURE being checked
+  std::size_t mono_n_ = 0;
+  RigidBodyParams<S> mono_body_;
+  S mono_dt_s_ = S(0);                    //!< [s] frame interval of the prediction
+  std::uint32_t mono_rk4_steps_ = 1;
+  bool mono_use_prior_ = true;
+  Vec3<S> mono_omega0_TN_T_ = Vec3<S>::Zero();  //!< [rad/s] rate at the first frame
+  Vec3<S> mono_prior0_rad_ = Vec3<S>::Zero();   //!< [rad] Krylov angles of the first frame's guess
+  bool mono_have_prior0_ = false;
+  RigidBodyState<S> mono_state_;          //!< the chain: last estimate (or prediction) + rate
+  Vec3<S> mono_prior_rad_ = Vec3<S>::Zero();    //!< [rad] the next frame's prior
+  bool mono_have_prior_ = false;
+  bool mono_configured_ = false;
+  MonoPoseResult<S> mono_result_;
+  Vec2<S> mono_uv_[cap::kMaxMarkers];     //!< [px] pixels of the current MONO_FRAME
+  bool mono_vis_[cap::kMaxMarkers] = {};
+
   // Link state.
   io::PacketFramer framer_;
   PipelineCounters counters_;
-  std::uint16_t tm_seq_[4] = {0, 0, 0, 0};  //!< next sequence count per TM APID
-  static constexpr std::size_t kTcSlots = 5;
+  std::uint16_t tm_seq_[5] = {0, 0, 0, 0, 0};  //!< next sequence count per TM APID
+  static constexpr std::size_t kTcSlots = 7;
   std::uint16_t tc_seq_[kTcSlots] = {};
   bool tc_seen_[kTcSlots] = {};
 

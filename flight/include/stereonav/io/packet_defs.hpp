@@ -25,6 +25,9 @@ enum class TcApid : std::uint16_t {
   kSetMode = 0x012,     //!< select the pipeline mode
   kRequestHk = 0x013,   //!< ask for a housekeeping and a cycle-count packet now
   kFrame = 0x020,       //!< measurement frame: stereo correspondences of a frame pair
+  // Monocular pose (paper 001, issue 9 MONO_POSE mode).
+  kMonoConfigure = 0x014,  //!< mono camera, marker points, DE settings, rigid-body prior
+  kMonoFrame = 0x021,      //!< mono measurement frame: per-marker pixels and visibility
 };
 
 /// Telemetry APIDs (packet type 0, fsw -> ground).
@@ -33,14 +36,15 @@ enum class TmApid : std::uint16_t {
   kEvent = 0x101,         //!< an event (command accepted/rejected, link errors)
   kCycles = 0x102,        //!< per-stage cycle counts (min / mean / max)
   kHousekeeping = 0x103,  //!< counters and mode
+  kMonoEstimate = 0x104,  //!< monocular pose of one MONO_FRAME (paper 001)
 };
 
-/// The pipeline's modes. Only kStereoMotion is implemented in this version; the others are
-/// reserved in the packet format and answered with EventCode::kModeUnavailable.
+/// The pipeline's modes. kStereoMotion and kMonoPose are implemented; kFilter is reserved in the
+/// packet format and answered with EventCode::kModeUnavailable.
 enum class Mode : std::uint8_t {
   kStereoMotion = 1,  //!< MotionEstimator + MotionTracker (paper 000)
   kFilter = 2,        //!< reserved: RelativeNavFilter (paper 002)
-  kMonoPose = 3,      //!< reserved: monocular pose estimator (paper 001)
+  kMonoPose = 3,      //!< MonoPoseEstimator + rigid-body prior (paper 001)
 };
 
 enum class Severity : std::uint8_t { kInfo = 0, kWarning = 1, kError = 2 };
@@ -62,9 +66,10 @@ enum class EventCode : std::uint16_t {
   kUnknownApid = 13,     //!< CRC valid but no such telecommand APID
   kTruncated = 14,       //!< stream ended inside a packet; detail = bytes received of the packet
   kBadHeader = 15,       //!< version, type, secondary-header flag or sequence flags not as required; detail = first 2 header bytes
+  kModeMismatch = 16,    //!< FRAME in mono mode or MONO_FRAME outside it; detail = current mode
 };
 
-constexpr std::uint16_t kPacketFormatVersion = 1;  //!< BOOT event detail; bump on any layout change
+constexpr std::uint16_t kPacketFormatVersion = 2;  //!< BOOT event detail; bump on any layout change
 constexpr std::uint16_t kNoApid = 0x7FF;           //!< "no packet" in an event's apid field (the idle APID)
 constexpr std::uint16_t kNoSeq = 0xFFFF;           //!< "no packet" in an event's sequence field
 
@@ -80,6 +85,12 @@ constexpr std::size_t kEventPayload = 12;
 constexpr std::size_t kCyclesStages = 5;
 constexpr std::size_t kCyclesPayload = 4 + 32 * kCyclesStages;
 constexpr std::size_t kHousekeepingPayload = 36;
+// Monocular pose (docs/packets.md, "MONO_CONFIGURE", "MONO_FRAME", "MONO_ESTIMATE").
+constexpr std::size_t kMonoConfigureHeaderPayload = 232;  //!< fixed part, then kMonoMarkerBytes per marker
+constexpr std::size_t kMonoMarkerBytes = 24;              //!< 3 x f64: marker point in T [m]
+constexpr std::size_t kMonoFrameHeaderPayload = 16;       //!< fixed part, then kMonoRowBytes per marker
+constexpr std::size_t kMonoRowBytes = 17;                 //!< u, v [px] (f64), visible (u8)
+constexpr std::size_t kMonoEstimatePayload = 248;
 
 /// Total packet length [bytes] (header, payload, CRC) of a payload of n bytes.
 constexpr std::size_t packet_bytes(std::size_t payload) { return kHeaderBytes + payload + kCrcBytes; }
@@ -87,6 +98,9 @@ constexpr std::size_t packet_bytes(std::size_t payload) { return kHeaderBytes + 
 static_assert(packet_bytes(kFrameHeaderPayload + kFrameRowBytes * cap::kMaxLandmarks) <= cap::kMaxPacketBytes,
               "a FRAME of kMaxLandmarks rows must fit in kMaxPacketBytes");
 static_assert(packet_bytes(kEstimatePayload) <= cap::kMaxPacketBytes, "ESTIMATE must fit");
+static_assert(packet_bytes(kMonoConfigureHeaderPayload + kMonoMarkerBytes * cap::kMaxMarkers) <= cap::kMaxPacketBytes,
+              "a MONO_CONFIGURE of kMaxMarkers markers must fit");
+static_assert(kMonoEstimatePayload <= kEstimatePayload, "MONO_ESTIMATE is encoded in the ESTIMATE buffers");
 
 }  // namespace io
 }  // namespace stereonav
