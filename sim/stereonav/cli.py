@@ -92,7 +92,8 @@ def _cmd_hil(args: argparse.Namespace) -> int:
 
     try:
         s = run_hil(args.target, args.scenario, args.frames, args.out, link=args.link, fsw=args.fsw, seed=args.seed,
-                    method=args.method, hk_period_frames=args.hk_period, timeout_s=args.timeout)
+                    method=args.method, hk_period_frames=args.hk_period, timeout_s=args.timeout,
+                    pipeline=args.pipeline)
     except TargetUnavailable as exc:
         print(f"stereonav hil: {exc}", file=sys.stderr)
         return 2
@@ -170,7 +171,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "REQUEST_HK) to the target and write DIR/tm.bin (raw telemetry), telemetry.jsonl, "
                        "estimates.csv and summary.json. docs/hil.md, docs/packets.md.")
     h.add_argument("--target", choices=("inproc", "host", "aarch64"), default="inproc")
-    h.add_argument("--scenario", default="debris-approach", help="stereo preset name (default debris-approach)")
+    h.add_argument("--scenario", default="debris-approach", help="preset name (default debris-approach; "
+                   "cubesat-separation runs the MONO_POSE mode)")
+    h.add_argument("--pipeline", choices=("auto", "stereo", "mono"), default="auto", help="pipeline mode: auto = "
+                   "MONO_POSE for separation-campaign presets, else STEREO_MOTION (default auto)")
     h.add_argument("--frames", type=int, default=50, help="frames of the scenario (default 50)")
     h.add_argument("--out", default="out/hil", help="output directory (default out/hil)")
     h.add_argument("--link", choices=("pipe", "pty"), default="pipe", help="host/aarch64: stdin/stdout pipe or a pty "

@@ -5,12 +5,14 @@ The same scenario runs (a) in process through ``stereonav.flight.Pipeline``, (b)
 Telecommands are built with the ``spacepackets`` library.
 """
 from .driver import TARGETS, estimate_digest, run_hil, run_target
-from .packets import (ASM, EVENTS, MODES, TC_APID, TM_APID, FswConfig, TcEncoder, Tm, TmDecoder, crc16_ccitt,
-                      decode_stream, frame_payload, select, space_packet)
+from .mono import MonoScenario, estimate_separation_reference, load_mono_scenario, mono_telecommands
+from .packets import (ASM, EVENTS, MODES, TC_APID, TM_APID, FswConfig, MonoConfig, TcEncoder, Tm, TmDecoder,
+                      crc16_ccitt, decode_stream, frame_payload, mono_frame_payload, select, space_packet)
 from .scenario import Scenario, load_scenario, telecommands
 from .targets import TargetUnavailable, find_fsw, fsw_command, run_inproc, run_pipe, run_pty
 
 __all__ = ["TARGETS", "estimate_digest", "run_hil", "run_target", "ASM", "EVENTS", "MODES", "TC_APID", "TM_APID",
            "FswConfig", "TcEncoder", "Tm", "TmDecoder", "crc16_ccitt", "decode_stream", "frame_payload", "select",
            "space_packet", "Scenario", "load_scenario", "telecommands", "TargetUnavailable", "find_fsw",
-           "fsw_command", "run_inproc", "run_pipe", "run_pty"]
+           "fsw_command", "run_inproc", "run_pipe", "run_pty", "MonoScenario", "estimate_separation_reference",
+           "load_mono_scenario", "mono_telecommands", "MonoConfig", "mono_frame_payload"]

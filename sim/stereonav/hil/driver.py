@@ -48,10 +48,11 @@ def run_target(target: str, tc: bytes, barrier_seq: int, *, link: str = "pipe", 
 
 
 def estimate_digest(tms) -> str:
-    """SHA-256 over the ESTIMATE packets (header to CRC), in order."""
+    """SHA-256 over the ESTIMATE and MONO_ESTIMATE packets (header to CRC), in order."""
     h = hashlib.sha256()
-    for t in select(tms, "ESTIMATE"):
-        h.update(t.raw)
+    for t in tms:
+        if t.name in ("ESTIMATE", "MONO_ESTIMATE"):
+            h.update(t.raw)
     return h.hexdigest()
 
 
@@ -127,8 +128,24 @@ def write_outputs(out: Path, tc: bytes, tm: bytes, tms, sc: Scenario, summary: d
 
 def run_hil(target: str, scenario: str, frames: int, out: str | Path, *, link: str = "pipe", fsw=None,
             seed: int | None = None, method: str | None = None, hk_period_frames: int = 0,
-            timeout_s: float = 300.0) -> dict:
-    """Run ``scenario`` (``frames`` frames) on ``target`` and write DIR's files (module docstring)."""
+            timeout_s: float = 300.0, pipeline: str = "auto") -> dict:
+    """Run ``scenario`` (``frames`` frames) on ``target`` and write DIR's files (module docstring).
+    ``pipeline``: "stereo" (STEREO_MOTION), "mono" (MONO_POSE; the separation campaign's presets,
+    hil/mono.py) or "auto" (mono for such presets, else stereo)."""
+    from .mono import is_mono_preset, load_mono_scenario, mono_telecommands, summarise_mono, write_mono_outputs
+
+    if pipeline not in ("auto", "stereo", "mono"):
+        raise ValueError(f"pipeline must be 'auto', 'stereo' or 'mono', got {pipeline!r}")
+    if pipeline == "mono" or (pipeline == "auto" and is_mono_preset(scenario)):
+        if hk_period_frames:
+            raise ValueError("--hk-period is not supported by the mono scenario (HOUSEKEEPING at the end only)")
+        msc = load_mono_scenario(scenario, frames, seed=seed, method=method)
+        tc, barrier = mono_telecommands(msc)
+        tm, info = run_target(target, tc, barrier, link=link, fsw=fsw, timeout_s=timeout_s)
+        tms, errors = decode_stream(tm)
+        summary = summarise_mono(msc, tms, errors, info, target, estimate_digest(tms))
+        write_mono_outputs(Path(out), tc, tm, tms, msc, summary)
+        return summary
     sc = load_scenario(scenario, frames, seed=seed, method=method, hk_period_frames=hk_period_frames)
     tc, barrier = telecommands(sc)
     tm, info = run_target(target, tc, barrier, link=link, fsw=fsw, timeout_s=timeout_s)
