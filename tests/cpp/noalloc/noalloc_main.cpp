@@ -110,6 +110,56 @@ static MonoPoseEstimator<float> g_mono;
 static MonoPoseResult<float> g_mono_res;
 static Vec3<float> g_markers[8];
 static Vec2<float> g_mono_uv[8];
+// The pipeline in MONO_POSE mode (float, as on the target): MONO_CONFIGURE, MONO_FRAMEs.
+static Pipeline<float> g_mono_pipeline;
+static void send_mono_tc(std::uint16_t apid, std::uint16_t seq, std::size_t n) {
+  std::size_t w = 0;
+  if (ok(io::encode_packet(io::kPacketTypeTc, apid, seq, g_payload, n, g_packet, sizeof(g_packet), w)))
+    g_mono_pipeline.receive(g_packet, w);
+}
+static std::size_t mono_configure_payload(const RigidBodyParams<float>& body, const Vec3<float>& omega0) {
+  std::uint8_t* b = g_payload;
+  const std::size_t n = io::kMonoConfigureHeaderPayload + io::kMonoMarkerBytes * 8;
+  for (std::size_t i = 0; i < n; ++i) b[i] = 0;
+  io::put_f64(b + 0, 1090.9);
+  io::put_f64(b + 8, 1023.5);
+  io::put_f64(b + 16, 1023.5);
+  io::put_u32(b + 24, 20);
+  io::put_u32(b + 28, 30);
+  io::put_f64(b + 32, 0.7);
+  io::put_f64(b + 40, 0.9);
+  io::put_u8(b + 50, 1);  // refine
+  io::put_u8(b + 51, 1);  // use the dynamics prior
+  io::put_f64(b + 52, 0.0872664626);
+  io::put_f64(b + 68, 0.01);
+  io::put_u64(b + 76, 7);
+  for (int i = 0; i < 3; ++i) {
+    io::put_f64(b + 84 + 8 * i, body.inertia_kgm2(i));
+    io::put_f64(b + 116 + 8 * i, body.r_hat_C(i));
+    io::put_f64(b + 176 + 8 * i, omega0(i));
+  }
+  io::put_f64(b + 108, body.gg_rate2_s2);
+  io::put_f64(b + 164, 1.0);  // [s] one MONO_FRAME every 10 frames of 0.1 s
+  io::put_u32(b + 172, 8);
+  io::put_u16(b + 228, 8);
+  for (int i = 0; i < 8; ++i)
+    for (int d = 0; d < 3; ++d) io::put_f64(b + io::kMonoConfigureHeaderPayload + 24 * i + 8 * d, g_markers[i](d));
+  return n;
+}
+static std::size_t mono_frame_payload(std::uint32_t id, double t_s) {
+  std::uint8_t* b = g_payload;
+  io::put_u32(b, id);
+  io::put_f64(b + 4, t_s);
+  io::put_u16(b + 12, 8);
+  io::put_u16(b + 14, 0);
+  for (int i = 0; i < 8; ++i) {
+    std::uint8_t* r = b + io::kMonoFrameHeaderPayload + io::kMonoRowBytes * i;
+    io::put_f64(r, g_mono_uv[i](0));
+    io::put_f64(r + 8, g_mono_uv[i](1));
+    io::put_u8(r + 16, 1);
+  }
+  return io::kMonoFrameHeaderPayload + io::kMonoRowBytes * 8;
+}
 
 int main() {
   // Initialisation (allowed to allocate, though nothing here does).
@@ -149,6 +199,7 @@ int main() {
   g_fast.set_profile(&g_profile);
   g_paper.set_profile(&g_profile);
   g_pipeline.attach(&count_tm, nullptr, nullptr);
+  g_mono_pipeline.attach(&count_tm, nullptr, nullptr);
   {
     const StereoCamera<double> c = bench::debris_camera();
     std::uint8_t* b = g_payload;
@@ -232,12 +283,22 @@ int main() {
         g_mono_uv[i] = Vec2<float>(1023.5f + 1090.9f * p(1) / p(0), 1023.5f + 1090.9f * p(2) / p(0));
       }
       mono_good += ok(g_mono.estimate(g_mono_uv, nullptr, (k % 20 == 0) ? &prior : nullptr, g_mono_res));
+      // Every 100th frame also through the pipeline in MONO_POSE mode (its own prior chain).
+      if (k == 0) {
+        g_payload[0] = static_cast<std::uint8_t>(io::Mode::kMonoPose);
+        send_mono_tc(0x012, 0, 1);
+        send_mono_tc(0x014, 0, mono_configure_payload(body, mono_state.omega_TN_T));
+      }
+      if (k % 100 == 0) {
+        send_mono_tc(0x021, static_cast<std::uint16_t>(k / 100), mono_frame_payload(k, 0.1 * k));
+      }
       if (k % 100 == 0) g_mono.estimate(g_mono_uv, nullptr, &prior, g_mono_res);  // repeat, prior path
       g_mono_uv[0](0) = 0.0f / 0.0f;  // bad input must not allocate either
       g_mono.estimate(g_mono_uv, nullptr, nullptr, g_mono_res);
     }
   }
   g_pipeline.end_of_stream();
+  g_mono_pipeline.end_of_stream();
   g_counting = false;
   Eigen::internal::set_is_malloc_allowed(true);
   const long n = g_allocs.load();
@@ -248,5 +309,9 @@ int main() {
   const bool pipeline_ok = pc.frames_received == frames / 10 - frames / 100 && pc.frames_ok > pc.frames_received * 9 / 10 &&
                            pc.packets_rejected == static_cast<std::uint32_t>(frames / 100);
   std::printf("noalloc: %d mono-pose frames estimated\n", mono_good);
-  return (n == 0 && good > frames * 9 / 10 && pipeline_ok && mono_good == frames / 10) ? 0 : 1;
+  const PipelineCounters& mc = g_mono_pipeline.counters();
+  std::printf("noalloc: mono pipeline %u frames (%u ok)\n", mc.frames_received, mc.frames_ok);
+  const bool mono_pipeline_ok = mc.frames_received == static_cast<std::uint32_t>(frames / 100) &&
+                                mc.frames_ok >= mc.frames_received * 9 / 10 && mc.packets_rejected == 0;
+  return (n == 0 && good > frames * 9 / 10 && pipeline_ok && mono_good == frames / 10 && mono_pipeline_ok) ? 0 : 1;
 }
