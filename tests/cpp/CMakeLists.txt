@@ -18,6 +18,7 @@ add_executable(stereonav_tests
   test_motion_tracker.cpp
   test_fuzz_regressions.cpp
   test_bad_input_catalogue.cpp
+  test_bad_input_packets.cpp  # issue 10: the packet-interface cases of the catalogue
   test_cycles.cpp
   test_packets.cpp   # issue 9: packet codec and framer
   test_pipeline.cpp  # issue 9: the stereonav-fsw pipeline

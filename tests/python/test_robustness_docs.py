@@ -10,10 +10,19 @@ def _names(path: Path, pattern: str) -> set[str]:
 
 
 def test_every_catalogue_case_is_documented_and_tested():
-    tested = _names(ROOT / "tests/cpp/test_bad_input_catalogue.cpp", r"^TEST\(BadInput, (\w+)\)")
+    # The flight entry points' cases and the packet-interface cases (issue 10) live in two files.
+    tested = set()
+    for f in ("test_bad_input_catalogue.cpp", "test_bad_input_packets.cpp"):
+        tested |= _names(ROOT / "tests/cpp" / f, r"^TEST\(BadInput, (\w+)\)")
     documented = _names(ROOT / "docs/robustness.md", r"^\| `(\w+)` \|")
-    documented -= {"triangulation", "estimator", "tracker"}  # the fuzzing table's harness rows
-    assert len(tested) >= 30
+    cm = (ROOT / "tests/fuzz/CMakeLists.txt").read_text()
+    harnesses = re.search(r"set\(STEREONAV_FUZZ_HARNESSES ([^)]*)\)", cm).group(1).split()
+    documented -= set(harnesses)  # the fuzzing table's harness rows
+    assert len(tested) >= 45
+    assert {n for n in tested if n.startswith("Packet")} >= {
+        "PacketTooShortForItsApid", "PacketTooLongForItsApid", "PacketLengthFieldBeyondTheBuffer", "PacketBadCrc",
+        "PacketUnknownApid", "PacketTruncatedStream", "PacketOversize", "PacketGarbageBetweenPackets",
+        "PacketFrameBeforeConfigure", "PacketConfigureOutOfRange", "PacketFrameTimeBackwards", "PacketFrameZeroRows"}
     assert tested == documented, (tested - documented, documented - tested)
 
 
