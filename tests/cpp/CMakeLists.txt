@@ -50,7 +50,7 @@ if(TARGET stereonav_vision)
   target_compile_options(stereonav_vision_tests PRIVATE -Wall -Wextra)
   gtest_discover_tests(stereonav_vision_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120)
 endif()
-if(TARGET stereonav_vision AND CMAKE_SYSTEM_NAME STREQUAL "Linux")
+if(TARGET stereonav_vision AND CMAKE_SYSTEM_NAME STREQUAL "Linux" AND NOT STEREONAV_SANITIZE)  # it interposes malloc, which ASan owns
   add_executable(stereonav_vision_alloc_count vision/alloc_count_main.cpp)
   target_link_libraries(stereonav_vision_alloc_count PRIVATE stereonav_vision)
   add_test(NAME FrontEndAllocations.BoundedPerFrame COMMAND stereonav_vision_alloc_count)
