@@ -147,6 +147,8 @@ static int nav_step(RelativeNavFilter<S>& f, int k, Prng& rng) {
     (void)f.update_bearing(l + Vec2<S>(S(1e5), S(0)));
   }
   return good == 3;
+}
+
 // The pipeline in MONO_POSE mode (float, as on the target): MONO_CONFIGURE, MONO_FRAMEs.
 static Pipeline<float> g_mono_pipeline;
 static void send_mono_tc(std::uint16_t apid, std::uint16_t seq, std::size_t n) {
