@@ -115,6 +115,7 @@ int main() {
     mcfg.de.generations = 20;
     if (ok(g_mono.configure(mc, g_markers, 8, mcfg)) && ok(g_mono.estimate(g_mono_uv, nullptr, &prior, g_mono_result)))
       g_out[7] = g_mono_result.r_TC_C(0);
+  }
   // One filter epoch (predict, line of sight, stereo): links the paper 002 filter bare metal.
   RelativeNavConfig<float> nc;
   nc.camera.focal_px = 16891.9f;
@@ -129,7 +130,7 @@ int main() {
     const Vec2<float> l(in[0] + 337.8f, in[1]), r(in[0] + 337.8f - 168.9f, in[1]);
     (void)g_nav.update_bearing(l);
     (void)g_nav.update_stereo(l, r);
-    g_out[7] = g_nav.x()(0);
+    g_out[7] += g_nav.x()(0);  // both results observable: neither is optimised away
   }
   return 0;
 }
