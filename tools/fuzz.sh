@@ -18,9 +18,9 @@ CC=clang CXX=clang++ .venv/bin/cmake -S . -B build/sanitize -G Ninja -DCMAKE_MAK
 fz=build/sanitize/tests/fuzz
 for h in "${harnesses[@]}"; do
   echo "== fuzzing $h for $secs s"
-  mkdir -p "$fz/work/$h" "$fz/merged/$h" "$fz/artifacts"
+  mkdir -p "$fz/runs/$h" "$fz/merged/$h" "$fz/artifacts"
   "$fz/stereonav_fuzz_$h" -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
-    -artifact_prefix="$fz/artifacts/$h-" "$fz/work/$h" "tests/fuzz/corpus/$h"
-  "$fz/stereonav_fuzz_$h" -merge=1 "$fz/merged/$h" "$fz/work/$h" "tests/fuzz/corpus/$h" 2>/dev/null
+    -artifact_prefix="$fz/artifacts/$h-" "$fz/runs/$h" "tests/fuzz/corpus/$h"
+  "$fz/stereonav_fuzz_$h" -merge=1 "$fz/merged/$h" "$fz/runs/$h" "tests/fuzz/corpus/$h" 2>/dev/null
   echo "   merged corpus: $(ls "$fz/merged/$h" | wc -l) inputs in $fz/merged/$h"
 done

@@ -16,7 +16,7 @@ foreach(h ${STEREONAV_FUZZ_HARNESSES})
   target_link_libraries(stereonav_fuzz_${h} PRIVATE stereonav_core)
   target_link_options(stereonav_fuzz_${h} PRIVATE -fsanitize=fuzzer)
   set(corpus ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${h})
-  set(work ${CMAKE_CURRENT_BINARY_DIR}/work/${h})
+  set(work ${CMAKE_CURRENT_BINARY_DIR}/runs/${h})
   file(MAKE_DIRECTORY ${work} ${CMAKE_CURRENT_BINARY_DIR}/artifacts)
   add_test(NAME Fuzz.${h}.Corpus COMMAND stereonav_fuzz_${h} -runs=0 ${corpus})
   add_test(NAME Fuzz.${h}.Run
