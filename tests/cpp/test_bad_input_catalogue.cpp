@@ -15,6 +15,7 @@
 #include "stereonav/estimation/motion_tracker.hpp"
 #include "stereonav/geometry/triangulation.hpp"
 #include "support/synthetic_pairs.hpp"
+#include "support/tracker_increments.hpp"
 
 using namespace stereonav;
 
@@ -53,15 +54,7 @@ struct Primed {
   }
 };
 
-EstimateResult<double> good_increment() {
-  EstimateResult<double> r;
-  r.status = Status::kOk;
-  r.sigma = MotionTracker<double>::increment_from_rate(Vec3<double>(0, 0.07, 0.07), 0.1);
-  r.covariance = Mat6<double>::Identity() * 1e-8;
-  r.centroid_t1_C = Vec3<double>(20, 5, 1);
-  r.centroid_cov = Mat3<double>::Identity() * 1e-4;
-  return r;
-}
+using testing_support::good_increment;
 
 struct PrimedTracker {
   MotionTracker<double> t;
