@@ -53,5 +53,6 @@ endif()
 if(TARGET stereonav_vision AND CMAKE_SYSTEM_NAME STREQUAL "Linux" AND NOT STEREONAV_SANITIZE)  # it interposes malloc, which ASan owns
   add_executable(stereonav_vision_alloc_count vision/alloc_count_main.cpp)
   target_link_libraries(stereonav_vision_alloc_count PRIVATE stereonav_vision)
+  target_include_directories(stereonav_vision_alloc_count PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   add_test(NAME FrontEndAllocations.BoundedPerFrame COMMAND stereonav_vision_alloc_count)
 endif()

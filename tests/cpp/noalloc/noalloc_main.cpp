@@ -1,5 +1,6 @@
 // "No heap after initialisation", proven at run time: this executable interposes malloc, calloc,
-// realloc, free and the global operator new/delete with counting versions, compiles the flight
+// realloc, the aligned allocators and the global operator new with counting versions
+// (support/alloc_hooks.hpp), compiles the flight
 // core with asserts on and EIGEN_RUNTIME_NO_MALLOC (Eigen calls malloc directly, so an operator
 // new hook alone would miss it), builds the pipeline, forbids allocation, and runs a 2000-frame
 // debris sequence through it. Any allocation after construction fails the test (exit code 1),
@@ -20,46 +21,7 @@
 #include "stereonav/math/krylov.hpp"
 #include "stereonav/filter/relative_nav_filter.hpp"
 #include "support/synthetic_pairs.hpp"
-
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void __libc_free(void*);
-}
-
-namespace {
-std::atomic<long> g_allocs{0};
-std::atomic<bool> g_counting{false};
-void note() {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-
-extern "C" void* malloc(std::size_t n) {
-  note();
-  return __libc_malloc(n);
-}
-extern "C" void* calloc(std::size_t a, std::size_t b) {
-  note();
-  return __libc_calloc(a, b);
-}
-extern "C" void* realloc(void* p, std::size_t n) {
-  note();
-  return __libc_realloc(p, n);
-}
-extern "C" void free(void* p) { __libc_free(p); }
-void* operator new(std::size_t n) {
-  note();
-  void* p = __libc_malloc(n ? n : 1);
-  if (!p) std::abort();
-  return p;
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { __libc_free(p); }
-void operator delete[](void* p) noexcept { __libc_free(p); }
-void operator delete(void* p, std::size_t) noexcept { __libc_free(p); }
-void operator delete[](void* p, std::size_t) noexcept { __libc_free(p); }
+#include "support/alloc_hooks.hpp"  // the counting malloc/new interposers
 
 using namespace stereonav;
 
@@ -268,16 +230,16 @@ int main() {
   }
 
   // The hooks are live: a deliberate allocation is counted (else this test could not fail).
-  g_counting = true;
+  alloc_hooks::counting = true;
   void* volatile canary = std::malloc(16);
   std::free(canary);
   int* volatile boxed = new int(3);
   delete boxed;
-  if (g_allocs.load() != 2) {
-    std::printf("noalloc: allocation hooks not active (%ld)\n", g_allocs.load());
+  if (alloc_hooks::allocs.load() != 2) {
+    std::printf("noalloc: allocation hooks not active (%ld)\n", alloc_hooks::allocs.load());
     return 3;
   }
-  g_allocs = 0;
+  alloc_hooks::allocs = 0;
 
   // From here on, nothing may allocate.
   Eigen::internal::set_is_malloc_allowed(false);
@@ -340,9 +302,9 @@ int main() {
   }
   g_pipeline.end_of_stream();
   g_mono_pipeline.end_of_stream();
-  g_counting = false;
+  alloc_hooks::counting = false;
   Eigen::internal::set_is_malloc_allowed(true);
-  const long n = g_allocs.load();
+  const long n = alloc_hooks::allocs.load();
   const PipelineCounters& pc = g_pipeline.counters();
   std::printf("noalloc: %d frames, %d estimated, %ld heap allocations after initialisation\n", frames, good, n);
   std::printf("noalloc: pipeline %u frames (%u ok), %u packets rejected, %zu telemetry packets (%zu bytes)\n",

@@ -14,57 +14,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "stereonav/vision/front_end.hpp"
-
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* __libc_memalign(std::size_t, std::size_t);
-void __libc_free(void*);
-}
-
-namespace {
-std::atomic<long> g_allocs{0};
-void note() { g_allocs.fetch_add(1, std::memory_order_relaxed); }
-}  // namespace
-
-extern "C" void* malloc(std::size_t n) {
-  note();
-  return __libc_malloc(n);
-}
-extern "C" void* calloc(std::size_t a, std::size_t b) {
-  note();
-  return __libc_calloc(a, b);
-}
-extern "C" void* realloc(void* p, std::size_t n) {
-  note();
-  return __libc_realloc(p, n);
-}
-extern "C" int posix_memalign(void** p, std::size_t a, std::size_t n) {
-  note();
-  *p = __libc_memalign(a, n);
-  return *p ? 0 : 12;
-}
-extern "C" void* aligned_alloc(std::size_t a, std::size_t n) {
-  note();
-  return __libc_memalign(a, n);
-}
-extern "C" void* memalign(std::size_t a, std::size_t n) {
-  note();
-  return __libc_memalign(a, n);
-}
-extern "C" void free(void* p) { __libc_free(p); }
-void* operator new(std::size_t n) {
-  note();
-  void* p = __libc_malloc(n ? n : 1);
-  if (!p) std::abort();
-  return p;
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { __libc_free(p); }
-void operator delete[](void* p) noexcept { __libc_free(p); }
-void operator delete(void* p, std::size_t) noexcept { __libc_free(p); }
-void operator delete[](void* p, std::size_t) noexcept { __libc_free(p); }
+#include "support/alloc_hooks.hpp"  // the counting malloc/new interposers
 
 using namespace stereonav;
 using namespace stereonav::vision;
@@ -97,14 +47,15 @@ GrayView view(const cv::Mat& m) { return GrayView{m.ptr<std::uint8_t>(0), m.cols
 
 template <typename F>
 long count(F&& f) {
-  const long a = g_allocs.load();
+  const long a = alloc_hooks::allocs.load();
   f();
-  return g_allocs.load() - a;
+  return alloc_hooks::allocs.load() - a;
 }
 
 }  // namespace
 
 int main() {
+  alloc_hooks::counting = true;  // count from here on; count() takes differences
   constexpr int kFrames = 40;
   constexpr long kBoundPerFrame = 128;  // documented bound (docs/frontend.md; measured 92)
   StereoCamera<double> cam;
