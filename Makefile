@@ -14,6 +14,7 @@ PY_STAMP := build/python/.install-stamp
 CORE_SRC := $(shell find flight bindings cmake -type f) CMakeLists.txt pyproject.toml
 
 .PHONY: all run test setup build python test-host test-aarch64 build-m7 test-sanitize test-python clean profile fsw fsw-aarch64
+.PHONY: worst-case
 
 all: python
 
@@ -68,6 +69,13 @@ test-python: python fsw fsw-aarch64
 # and stack; builds its own Release trees under build/profile-*. Not part of `make test`.
 profile: $(SETUP_STAMP)
 	$(PY) tools/profile/profile.py
+
+# The worst-case cost table (docs/robustness.md, issue 10 item 4): adversarial frames against the
+# worst nominal frame, callgrind per estimate() call; builds build/profile-host. Not part of `make test`
+# (its quick check is tests/python/test_worst_case.py). The loop table: tools/loop_bounds.py.
+worst-case: $(SETUP_STAMP)
+	$(PY) tools/profile/worst_case.py
+	$(PY) tools/loop_bounds.py
 
 # ---- stereonav-fsw alone (issue 9): build/host/flight/stereonav-fsw, build/aarch64/flight/stereonav-fsw ----
 fsw: $(SETUP_STAMP)

@@ -40,6 +40,9 @@ Status EstimatorConfig<S>::validate() const {
   if (!(de_box_rotation_rad > S(0) && de_box_rotation_rad <= S(3))) return Status::kOutOfRange;
   if (!(de_box_translation_m > S(0)) || !is_finite(de_box_translation_m)) return Status::kOutOfRange;
   if (!(max_rotation_sigma_rad > S(0)) || !is_finite(max_rotation_sigma_rad)) return Status::kOutOfRange;
+  if (!(min_inlier_ratio >= S(0) && min_inlier_ratio <= S(1))) return Status::kOutOfRange;
+  if (max_points < min_inliers || max_points < sample_size || max_points > cap::kMaxLandmarks)
+    return Status::kOutOfRange;
   return method == EstimatorMethod::kPaper ? de.validate() : Status::kOk;
 }
 
@@ -91,19 +94,27 @@ template <typename S>
 void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, const Vec2<S>* uvL_t1,
                                  const Vec2<S>* uvR_t1, std::size_t count) {
   nvalid_ = 0;
-  for (std::size_t i = 0; i < count; ++i) {
-    Vec3<S> a, b;
-    if (!ok(triangulate_parallel(cam_, uvL_t[i], uvR_t[i], a))) continue;
-    if (!ok(triangulate_parallel(cam_, uvL_t1[i], uvR_t1[i], b))) continue;
-    p0_[nvalid_] = a;
-    p1_[nvalid_] = b;
-    m1_[nvalid_] = unit_vector(b);  // eq 10
-    cov0_[nvalid_] = triangulation_covariance_unit(cam_, uvL_t[i], uvR_t[i](0));
-    cov1_[nvalid_] = triangulation_covariance_unit(cam_, uvL_t1[i], uvR_t1[i](0));
-    z0_[nvalid_] = Vec3<S>(uvL_t[i](0), uvL_t[i](1), uvR_t[i](0));
-    z1_[nvalid_] = Vec3<S>(uvL_t1[i](0), uvL_t1[i](1), uvR_t1[i](0));
-    valid_idx_[nvalid_] = static_cast<std::uint32_t>(i);
-    ++nvalid_;
+  // Point budget (cfg_.max_points, issue 10 item 4): with more rows than the budget the rows are
+  // visited in a spread order -- phase j = 0..s-1 takes rows j, j + s, j + 2 s, ... with
+  // s = ceil(count / budget), a permutation of all rows -- and the visit stops once the budget of
+  // valid points is reached. With count <= budget, s = 1: the rows' own order, results unchanged.
+  const std::size_t budget = cfg_.max_points;
+  const std::size_t stride = count > budget ? (count + budget - 1) / budget : 1;
+  for (std::size_t j = 0; j < stride && nvalid_ < budget; ++j) {  // stride <= kMaxLandmarks
+    for (std::size_t i = j; i < count && nvalid_ < budget; i += stride) {  // count <= kMaxLandmarks
+      Vec3<S> a, b;
+      if (!ok(triangulate_parallel(cam_, uvL_t[i], uvR_t[i], a))) continue;
+      if (!ok(triangulate_parallel(cam_, uvL_t1[i], uvR_t1[i], b))) continue;
+      p0_[nvalid_] = a;
+      p1_[nvalid_] = b;
+      m1_[nvalid_] = unit_vector(b);  // eq 10
+      cov0_[nvalid_] = triangulation_covariance_unit(cam_, uvL_t[i], uvR_t[i](0));
+      cov1_[nvalid_] = triangulation_covariance_unit(cam_, uvL_t1[i], uvR_t1[i](0));
+      z0_[nvalid_] = Vec3<S>(uvL_t[i](0), uvL_t[i](1), uvR_t[i](0));
+      z1_[nvalid_] = Vec3<S>(uvL_t1[i](0), uvL_t1[i](1), uvR_t1[i](0));
+      valid_idx_[nvalid_] = static_cast<std::uint32_t>(i);
+      ++nvalid_;
+    }
   }
 }
 
@@ -618,11 +629,17 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   std::uint32_t best_inl = 0;
   S best_score = score(prior, S(3.0e38), best_inl);
   const S nv = static_cast<S>(nvalid_);
+  // Iteration cap (issue 10 item 4): the iterations a frame at the lowest specified inlier ratio
+  // needs (eq 16), so a frame with fewer inliers (all outliers) costs no more than such a frame.
+  const std::uint32_t k_cap = cfg_.min_inlier_ratio > S(0)
+                                  ? ransac_iterations_needed(cfg_.min_inlier_ratio, n, cfg_.confidence,
+                                                             cfg_.max_iterations)
+                                  : cfg_.max_iterations;
   std::uint32_t k_needed = ransac_iterations_needed(static_cast<S>(best_inl) / nv, n, cfg_.confidence,
                                                     cfg_.max_iterations);
   std::uint32_t it = 0, lo_done = 0;
   bool pure_drawn = false;
-  for (it = 0; it < cfg_.max_iterations && it < k_needed; ++it) {
+  for (it = 0; it < k_cap && it < k_needed; ++it) {
     rng_.sample_distinct(scratch_, nvalid_, n, sample_);
     if (truth_inlier) {
       bool pure = true;

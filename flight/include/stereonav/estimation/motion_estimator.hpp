@@ -50,6 +50,15 @@ struct EstimatorConfig {
   /// coincident landmarks); 0.1 rad is ~12x the per-pair bound at 80 m for the debris camera.
   S max_rotation_sigma_rad = S(0.1);
   std::uint64_t seed = 1;               //!< PRNG seed (reset() re-seeds)
+  // --- Bounded worst-case cost (issue 10 item 4, docs/robustness.md "Worst-case cost") ---
+  /// [-] lowest inlier ratio the scenario is specified for; > 0 caps the RANSAC iterations at
+  /// ransac_iterations_needed(min_inlier_ratio, n, confidence, max_iterations), so an all-outlier
+  /// frame stops where a frame at that ratio would. 0 (default): the cap is max_iterations.
+  S min_inlier_ratio = S(0);
+  /// Per-frame point budget: at most this many rows that triangulate are used (a deterministic
+  /// spread subset when there are more, chosen row by row before triangulating the rest), so
+  /// every stage's cost is bounded by the budget, not by the count (min_inliers..cap::kMaxLandmarks).
+  std::uint32_t max_points = static_cast<std::uint32_t>(cap::kMaxLandmarks);
 
   Status validate() const;
 };
