@@ -19,6 +19,8 @@ add_executable(stereonav_tests
   test_fuzz_regressions.cpp
   test_bad_input_catalogue.cpp
   test_bad_input_packets.cpp  # issue 10: the packet-interface cases of the catalogue
+  test_bad_input_filter_mono.cpp  # issue 10: the filter (paper 002) and mono pose (paper 001) cases
+  test_cost_bounds.cpp  # issue 10: the worst-case cost bounds (min_inlier_ratio, max_points)
   test_cycles.cpp
   test_packets.cpp   # issue 9: packet codec and framer
   test_pipeline.cpp  # issue 9: the stereonav-fsw pipeline

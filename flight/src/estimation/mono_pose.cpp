@@ -1,6 +1,7 @@
 // Monocular pose of paper 001: see estimation/mono_pose.hpp and docs/monopose.md.
 #include "stereonav/estimation/mono_pose.hpp"
 
+#include <algorithm>
 #include <Eigen/Cholesky>
 
 #include "stereonav/math/krylov.hpp"
@@ -116,10 +117,34 @@ Status mono_predict(const RigidBodyParams<S>& params, const RigidBodyState<S>& s
   return Status::kOk;
 }
 
+namespace {
+// True when the used markers span more than a line (paper 001 needs the attitude observable: on
+// one line -- or all at one point -- the rotation about that line does not change a pixel).
+// Farthest marker b from the first used a, then the largest distance of any marker from line ab,
+// both relative to |ab|; the markers' own precision (1e-6) is the tolerance. Bounded by n.
+template <typename S>
+bool markers_span_a_plane(const Vec3<S>* m, const bool* used, std::size_t n) {
+  std::size_t a = n;
+  for (std::size_t i = 0; i < n && a == n; ++i)
+    if (used == nullptr || used[i]) a = i;
+  if (a == n) return false;
+  Vec3<S> d = Vec3<S>::Zero();
+  for (std::size_t i = 0; i < n; ++i)
+    if ((used == nullptr || used[i]) && (m[i] - m[a]).squaredNorm() > d.squaredNorm()) d = m[i] - m[a];
+  const S len = d.norm();
+  if (!(len > S(0))) return false;
+  const Vec3<S> u = d / len;
+  S off = S(0);
+  for (std::size_t i = 0; i < n; ++i)
+    if (used == nullptr || used[i]) off = std::max(off, (m[i] - m[a]).cross(u).norm());
+  return off > S(1e-6) * len;
+}
+}  // namespace
+
 template <typename S>
 Status MonoPoseEstimator<S>::configure(const MonoCamera<S>& cam, const Vec3<S>* markers_T, std::size_t n,
                                        const MonoPoseConfig<S>& cfg) {
-  configured_ = false;
+  // Every check comes before any assignment: a refused configuration keeps the previous one.
   Status s = cam.validate();
   if (!ok(s)) return s;
   s = cfg.validate();
@@ -129,6 +154,7 @@ Status MonoPoseEstimator<S>::configure(const MonoCamera<S>& cam, const Vec3<S>* 
   if (n < 3) return Status::kTooFewPoints;
   for (std::size_t i = 0; i < n; ++i)
     if (!all_finite(markers_T[i])) return Status::kNonFinite;
+  if (!markers_span_a_plane<S>(markers_T, nullptr, n)) return Status::kDegenerate;  // coincident or collinear
   for (std::size_t i = 0; i < n; ++i) markers_[i] = markers_T[i];
   cam_ = cam;
   cfg_ = cfg;
@@ -233,6 +259,7 @@ Status MonoPoseEstimator<S>::estimate(const Vec2<S>* uv, const bool* visible, co
     ++m;
   }
   if (m < 3) return fail(Status::kTooFewPoints);
+  if (!markers_span_a_plane<S>(markers_, vis_, n_)) return fail(Status::kDegenerate);  // visible ones on a line
   if (prior_krylov_rad != nullptr && !all_finite(*prior_krylov_rad)) return fail(Status::kNonFinite);
   // The eq 6 marker pair: the visible pair with the widest spread in both u and v.
   pair_ok_ = false;
