@@ -5,7 +5,7 @@
 #   Fuzz.<name>.Run     a short seeded fuzzing run (STEREONAV_FUZZ_SECONDS in total, split evenly),
 #                       starting from the corpus, writing what it finds under the build tree.
 # Longer runs: tools/fuzz.sh (docs/robustness.md).
-set(STEREONAV_FUZZ_HARNESSES triangulation estimator tracker packets pipeline)
+set(STEREONAV_FUZZ_HARNESSES triangulation estimator tracker packets pipeline filter)
 set(STEREONAV_FUZZ_SECONDS 60 CACHE STRING "Total seconds of the ctest fuzzing runs, over all harnesses")
 list(LENGTH STEREONAV_FUZZ_HARNESSES n_harnesses)
 math(EXPR per_harness "${STEREONAV_FUZZ_SECONDS} / ${n_harnesses}")

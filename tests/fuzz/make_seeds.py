@@ -1,12 +1,14 @@
 #!/usr/bin/env python3
-"""Write the seed corpora of the packet and pipeline fuzz harnesses (tests/fuzz/corpus/).
+"""Write the seed corpora of the packet, pipeline and filter fuzz harnesses (tests/fuzz/corpus/).
 
 Seeds are well formed, so that the fuzzer starts deep:
   packets/   a split prefix (byte m, then m 16-bit offsets) and a stream of real telecommand
              packets (ASM, CCSDS header, payload, CRC-16/CCITT-FALSE), some with garbage,
              a corrupted CRC or a truncated tail between them;
   pipeline/  byte strings that fuzz_pipeline.cpp decodes into CONFIGURE + a run of good FRAMEs
-             (and RESET / SET_MODE / REQUEST_HK), written against its decoder.
+             (and RESET / SET_MODE / REQUEST_HK), written against its decoder;
+  filter/    byte strings that fuzz_filter.cpp decodes into a started filter and runs of
+             predict / bearing / stereo calls near the prediction (and bad times, zero disparity).
 Deterministic: run `python3 tests/fuzz/make_seeds.py` and commit the files it writes.
 """
 import binascii
@@ -116,8 +118,46 @@ def pipeline_seeds():
     }
 
 
+def filter_seeds():
+    """Byte strings that fuzz_filter.cpp decodes into the formation camera, a 100 m start and runs
+    of predict / bearing / stereo calls with pixels a few px off the prediction (written against
+    its decoder: byte 0 = default, rare(n) true for u8 % n == n - 1)."""
+    head = b"\x00"  # config: default
+    head += b"".join(uniform(lo, hi, v) for lo, hi, v in
+                     [(-10, 10, 0.0), (-5, 5, 2.0), (-5, 5, -1.0), (-0.1, 0.1, 0.01), (-0.1, 0.1, 0.02), (-0.1, 0.1, -0.01)])
+    head += b"\x00\x00"  # x0 not edited, P0 default
+
+    def off(v):  # pixel_offset: not rare, uniform(-3, 3)
+        return b"\x00" + uniform(-3.0, 3.0, v)
+
+    rng = random.Random(3)
+
+    def cycle(stereo_op=10):
+        b = bytes([0]) + b"\x00"  # predict 1 s
+        b += bytes([5]) + off(rng.uniform(-1, 1)) + off(rng.uniform(-1, 1))  # bearing
+        if stereo_op == 13:
+            b += bytes([13]) + off(rng.uniform(-1, 1)) + off(rng.uniform(-1, 1))
+        else:
+            b += bytes([stereo_op])
+        return b + off(rng.uniform(-0.5, 0.5)) + b"\x00"  # right pixel, no disparity edit
+
+    def run(cycles, **kw):
+        body = b"".join(cycle(**kw) for _ in range(cycles))
+        return head + bytes([3 * cycles - 1]) + body
+
+    bad_time = bytes([0]) + b"\x03\x01\x02"  # predict, rare, edge, NaN
+    back = bytes([0]) + b"\x03\x00\xff" + uniform(-10.0, 2000.0, -1.0)  # rare, value(): plausible, -1 s
+    zero_disp = bytes([0]) + b"\x00" + bytes([10]) + off(0.0) + b"\x07" + uniform(-2, 2, 0.0) + uniform(0, 1, 0.0)
+    return {
+        "decorrelated-12": run(12),
+        "independent-12": run(12, stereo_op=13),
+        "bad-times": head + bytes([7]) + cycle() + bad_time + back + cycle(),
+        "zero-disparity": head + bytes([7]) + cycle() + zero_disp + cycle(),
+    }
+
+
 def main():
-    for harness, seeds in (("packets", packets_seeds()), ("pipeline", pipeline_seeds())):
+    for harness, seeds in (("packets", packets_seeds()), ("pipeline", pipeline_seeds()), ("filter", filter_seeds())):
         d = HERE / "corpus" / harness
         d.mkdir(parents=True, exist_ok=True)
         for name, data in seeds.items():
