@@ -20,10 +20,28 @@ using M6 = Mat6<double>;
 StereoModel parse_model(const std::string& s) {
   if (s == "decorrelated") return StereoModel::kDecorrelated;
   if (s == "independent") return StereoModel::kIndependent;
-  throw py::value_error("stereo_model must be 'decorrelated' or 'independent', got '" + s + "'");
+  if (s == "disparity") return StereoModel::kDisparity;
+  throw py::value_error("stereo_model must be 'decorrelated', 'independent' or 'disparity', got '" + s + "'");
 }
 
-const char* model_name(StereoModel m) { return m == StereoModel::kIndependent ? "independent" : "decorrelated"; }
+const char* model_name(StereoModel m) {
+  if (m == StereoModel::kIndependent) return "independent";
+  if (m == StereoModel::kDisparity) return "disparity";
+  return "decorrelated";
+}
+
+RelativeDynamics parse_dynamics(const std::string& s) {
+  if (s == "eq4") return RelativeDynamics::kLinearEq4;
+  if (s == "two_body") return RelativeDynamics::kTwoBody;
+  if (s == "two_body_j2") return RelativeDynamics::kTwoBodyJ2;
+  throw py::value_error("dynamics must be 'eq4', 'two_body' or 'two_body_j2', got '" + s + "'");
+}
+
+const char* dynamics_name(RelativeDynamics d) {
+  if (d == RelativeDynamics::kTwoBody) return "two_body";
+  if (d == RelativeDynamics::kTwoBodyJ2) return "two_body_j2";
+  return "eq4";
+}
 
 V2 pixel(const Arr& a, const char* name) {
   check_shape(a, name, {2}, nullptr, false);
@@ -37,7 +55,8 @@ void bind_filter(py::module_& m) {
       .def(py::init([](const StereoCamera<double>& camera, double pixel_sigma_px, double match_sigma_px,
                        double accel_psd, double mu, double max_substep_s, double gate_bearing_chi2,
                        double gate_depth_chi2, double gate_stereo_chi2, const std::string& stereo_model,
-                       const V3& r_camera_C, std::uint32_t bearing_iterations, double max_depth_rel_sigma) {
+                       const V3& r_camera_C, std::uint32_t bearing_iterations, double max_depth_rel_sigma,
+                       const std::string& dynamics, double j2, double r_earth_m) {
              FCfg c;
              c.camera = camera;
              c.pixel_sigma_px = pixel_sigma_px;
@@ -52,6 +71,9 @@ void bind_filter(py::module_& m) {
              c.r_camera_C = r_camera_C;
              c.bearing_iterations = bearing_iterations;
              c.max_depth_rel_sigma = max_depth_rel_sigma;
+             c.dynamics = parse_dynamics(dynamics);
+             c.j2 = j2;
+             c.r_earth_m = r_earth_m;
              const Status s = c.validate();
              if (!ok(s))
                throw py::value_error(std::string("RelativeNavFilterConfig: ") + to_string(s) +
@@ -64,17 +86,21 @@ void bind_filter(py::module_& m) {
            py::arg("gate_bearing_chi2") = 13.82, py::arg("gate_depth_chi2") = 10.83,
            py::arg("gate_stereo_chi2") = 16.27, py::arg("stereo_model") = "decorrelated",
            py::arg("r_camera_C") = V3(V3::Zero()), py::arg("bearing_iterations") = 5,
-           py::arg("max_depth_rel_sigma") = 0.1,
+           py::arg("max_depth_rel_sigma") = 0.1, py::arg("dynamics") = "eq4", py::arg("j2") = 1.08262668e-3,
+           py::arg("r_earth_m") = 6378137.0,
            "camera: StereoCamera; sigmas [px] of u_L, v_L and of u_R; accel_psd [m^2/s^3] white-acceleration PSD; "
            "gates: chi-square thresholds (2, 1 and 3 dof); stereo_model: 'decorrelated' (default) or "
-           "'independent' (the paper's model); r_camera_C [m]: left camera relative to the chief's reference point; bearing_iterations: "
+           "'independent' (the paper's model) or 'disparity' (step 2 on the pixels: the disparity decorrelated from the bearing); r_camera_C [m]: left camera relative to the chief's reference point; bearing_iterations: "
            "Gauss-Newton iterations of step 1 (iterated EKF, 1..10; 1 = plain EKF); max_depth_rel_sigma: step 2 is "
-           "refused (OUT_OF_RANGE) when one frame's depth sigma (eq 3) exceeds this fraction of the estimated depth.")
+           "refused (OUT_OF_RANGE) when one frame's depth sigma (eq 3) exceeds this fraction of the estimated depth "
+           "(not with 'disparity'); dynamics: the mean's model, 'eq4' (default, the paper's), 'two_body' or "
+           "'two_body_j2' (the nonlinear relative motion, EKF); j2 [-], r_earth_m [m]: the J2 term of 'two_body_j2'.")
       .def_readonly("camera", &FCfg::camera)
       .def_readonly("pixel_sigma_px", &FCfg::pixel_sigma_px)
       .def_readonly("match_sigma_px", &FCfg::match_sigma_px)
       .def_readonly("accel_psd", &FCfg::accel_psd)
-      .def_property_readonly("stereo_model", [](const FCfg& c) { return std::string(model_name(c.stereo_model)); });
+      .def_property_readonly("stereo_model", [](const FCfg& c) { return std::string(model_name(c.stereo_model)); })
+      .def_property_readonly("dynamics", [](const FCfg& c) { return std::string(dynamics_name(c.dynamics)); });
 
   py::class_<Flt, std::unique_ptr<Flt>>(
       m, "RelativeNavFilter",

@@ -47,7 +47,12 @@ Status RelativeNavConfig<S>::validate() const {
   if (!(accel_psd >= S(0)) || !is_finite(accel_psd) || !all_finite(r_camera_C)) return Status::kInvalidArgument;
   if (!positive(max_depth_rel_sigma)) return Status::kInvalidArgument;
   if (bearing_iterations < 1 || bearing_iterations > cap::kMaxFilterIterations) return Status::kInvalidArgument;
-  if (stereo_model != StereoModel::kDecorrelated && stereo_model != StereoModel::kIndependent)
+  if (dynamics != RelativeDynamics::kLinearEq4 && dynamics != RelativeDynamics::kTwoBody &&
+      dynamics != RelativeDynamics::kTwoBodyJ2)
+    return Status::kInvalidArgument;
+  if (!(j2 >= S(0)) || !is_finite(j2) || !positive(r_earth_m)) return Status::kInvalidArgument;
+  if (stereo_model != StereoModel::kDecorrelated && stereo_model != StereoModel::kIndependent &&
+      stereo_model != StereoModel::kDisparity)
     return Status::kInvalidArgument;
   return Status::kOk;
 }
@@ -120,13 +125,25 @@ Status RelativeNavFilter<S>::predict(S dt_s) {
   Vec6S x = x_;
   Mat6S P = P_;
   Vec3<S> rc = rc_, vc = vc_;
+  const S j2 = cfg_.dynamics == RelativeDynamics::kTwoBodyJ2 ? cfg_.j2 : S(0);
   for (std::size_t i = 0; i < cap::kMaxFilterSubsteps; ++i) {
     if (i >= nsub) break;
-    chief_rk4_step(rc, vc, cfg_.mu, h / S(2));
     Mat6S Phi, Q;
-    discrete_model(rc, cfg_.mu, h, cfg_.accel_psd, Phi, Q);
-    chief_rk4_step(rc, vc, cfg_.mu, h / S(2));
-    x = Phi * x;
+    if (cfg_.dynamics == RelativeDynamics::kLinearEq4) {
+      chief_rk4_step(rc, vc, cfg_.mu, h / S(2));
+      discrete_model(rc, cfg_.mu, h, cfg_.accel_psd, Phi, Q);
+      chief_rk4_step(rc, vc, cfg_.mu, h / S(2));
+      x = Phi * x;
+    } else {
+      // EKF: the mean along the nonlinear relative motion, Phi and Q of eq 4 at the chief's midpoint.
+      Vec3<S> rm = rc, vm = vc;
+      chief_rk4_step_j2(rm, vm, cfg_.mu, j2, cfg_.r_earth_m, h / S(2));
+      discrete_model(rm, cfg_.mu, h, cfg_.accel_psd, Phi, Q);
+      Vec3<S> rho = x.template head<3>(), rhod = x.template tail<3>();
+      relative_rk4_step(rc, vc, rho, rhod, cfg_.mu, j2, cfg_.r_earth_m, h);
+      x.template head<3>() = rho;
+      x.template tail<3>() = rhod;
+    }
     const Mat6S Pn = Phi * P * Phi.transpose() + Q;
     P = (Pn + Pn.transpose()) * S(0.5);  // from a separate matrix: no aliasing with the transpose
   }
@@ -255,6 +272,7 @@ template <typename S>
 Status RelativeNavFilter<S>::update_stereo(const Vec2<S>& uv_left_px, const Vec2<S>& uv_right_px) {
   if (!initialised_) return info_.last_stereo = Status::kNotInitialised;
   if (!all_finite(uv_left_px) || !all_finite(uv_right_px)) return info_.last_stereo = Status::kNonFinite;
+  if (cfg_.stereo_model == StereoModel::kDisparity) return info_.last_stereo = update_stereo_disparity(uv_left_px, uv_right_px);
   const StereoCamera<S>& c = cfg_.camera;
   Vec3<S> r_meas_C;
   const Status tri = triangulate_parallel(c, uv_left_px, uv_right_px, r_meas_C);  // paper 002 eq 1
@@ -311,6 +329,104 @@ Status RelativeNavFilter<S>::update_stereo(const Vec2<S>& uv_left_px, const Vec2
     ++info_.stereo_rejected;
   }
   return info_.last_stereo = st;
+}
+
+// The iterated EKF of a pixel measurement (Gauss-Newton; Bell & Cathey 1993): x_{i+1} = x^- +
+// K_i (z - h(x_i) - H_i (x^- - x_i)), K_i and H_i at x_i, at most bearing_iterations times; the gate
+// uses the NIS at the prior. The state and covariance are kept on any failure.
+template <typename S>
+template <int M, typename Model>
+Status RelativeNavFilter<S>::iterated_update(const Eigen::Matrix<S, M, 1>& z, const Eigen::Matrix<S, M, M>& R,
+                                             S gate, const Model& model, S& nis) {
+  const Vec6S x_prior = x_;
+  const Mat6S P_prior = P_;
+  Vec6S xi = x_prior;
+  Eigen::Matrix<S, M, 1> h = Eigen::Matrix<S, M, 1>::Zero();
+  Eigen::Matrix<S, M, 6> H = Eigen::Matrix<S, M, 6>::Zero();
+  Status st = Status::kOk;
+  for (std::size_t i = 0; i < cap::kMaxFilterIterations; ++i) {
+    if (i >= cfg_.bearing_iterations) break;
+    x_ = xi;
+    const bool projects = model(predicted_r_TC_C(), h, H);
+    x_ = x_prior;
+    P_ = P_prior;
+    if (!projects) {
+      st = Status::kOutOfRange;
+      break;
+    }
+    const Eigen::Matrix<S, M, 1> nu = z - h - H * (x_prior - xi);
+    S nis_i = S(0);
+    st = kalman_update<M>(nu, H, R, i == 0 ? gate : std::numeric_limits<S>::max(), nis_i);
+    if (i == 0) nis = nis_i;
+    if (!ok(st)) break;
+    const S step = (x_ - xi).template head<3>().norm();
+    xi = x_;
+    if (step <= S(16) * std::numeric_limits<S>::epsilon() * (S(1) + xi.template head<3>().norm())) break;
+  }
+  if (!ok(st)) {
+    x_ = x_prior;
+    P_ = P_prior;
+  }
+  return st;
+}
+
+// Step 2 in disparity space (StereoModel::kDisparity; paper 002 section 3.3 (4) with eq 1's pixels
+// as the measurement). Pixels m = (u_L, v_L, u_R), independent, Gaussian, Sigma = diag(sp^2, sp^2,
+// sm^2). The disparity p = u_L - u_R, decorrelated from the bearing b_u = (u_L - c_x)/f as in
+// docs/filter.md 3 (W = f): p - f b_u = c_x - u_R, whose noise is u_R's alone and independent of
+// (u_L, v_L) exactly. So after the same epoch's bearing, step 2 is the right camera's normalised
+// column (u_R - c_x)/f = (y - B)/x (1 dof); without it, all three normalised pixels (3 dof). Eq 3 is
+// this measurement's depth variance to first order; unlike the depth f B / p, the pixels stay
+// Gaussian when the disparity is comparable to its noise (at 36.7 km), and p <= 0 is kept.
+template <typename S>
+Status RelativeNavFilter<S>::update_stereo_disparity(const Vec2<S>& uv_left_px, const Vec2<S>& uv_right_px) {
+  const StereoCamera<S>& c = cfg_.camera;
+  const S f = c.focal_px, B = c.baseline_m;
+  const bool same_pixels = epoch_bearing_ && uv_left_px == epoch_uv_;
+  const Mat3<S>& A = dcm_CN_;
+  Status st;
+  if (same_pixels) {
+    const Eigen::Matrix<S, 1, 1> z((uv_right_px(0) - c.cx_px) / f);
+    const S s = cfg_.match_sigma_px / f;
+    const Eigen::Matrix<S, 1, 1> R(s * s);
+    // h = (y - B)/x, the right camera's normalised column.
+    auto model = [&A, B](const Vec3<S>& r, Eigen::Matrix<S, 1, 1>& h, Eigen::Matrix<S, 1, 6>& H) {
+      const S x = r(0);
+      if (!(x > S(0)) || !is_finite(x)) return false;
+      h(0) = (r(1) - B) / x;
+      const Eigen::Matrix<S, 1, 3> dh(-(r(1) - B) / (x * x), S(1) / x, S(0));
+      H.setZero();
+      H.template leftCols<3>() = dh * A;
+      return true;
+    };
+    info_.stereo_dof = 1;
+    st = iterated_update<1>(z, R, cfg_.gate_depth_chi2, model, info_.nis_stereo);
+  } else {
+    const Vec3<S> z((uv_left_px(0) - c.cx_px) / f, (uv_left_px(1) - c.cy_px) / f, (uv_right_px(0) - c.cx_px) / f);
+    const S sp = cfg_.pixel_sigma_px / f, sm = cfg_.match_sigma_px / f;
+    const Mat3<S> R = Vec3<S>(sp * sp, sp * sp, sm * sm).asDiagonal();
+    // h = (y/x, z/x, (y - B)/x): both cameras' normalised pixels.
+    auto model = [&A, B](const Vec3<S>& r, Vec3<S>& h, Eigen::Matrix<S, 3, 6>& H) {
+      const S x = r(0);
+      if (!(x > S(0)) || !is_finite(x)) return false;
+      h << r(1) / x, r(2) / x, (r(1) - B) / x;
+      Mat3<S> dh;
+      dh << -r(1) / (x * x), S(1) / x, S(0),
+            -r(2) / (x * x), S(0), S(1) / x,
+            -(r(1) - B) / (x * x), S(1) / x, S(0);
+      H.setZero();
+      H.template leftCols<3>() = dh * A;
+      return true;
+    };
+    info_.stereo_dof = 3;
+    st = iterated_update<3>(z, R, cfg_.gate_stereo_chi2, model, info_.nis_stereo);
+  }
+  if (ok(st)) {
+    ++info_.stereo_accepted;
+  } else if (st == Status::kRejected) {
+    ++info_.stereo_rejected;
+  }
+  return st;
 }
 
 template class RelativeNavFilter<float>;

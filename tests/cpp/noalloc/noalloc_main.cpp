@@ -115,10 +115,17 @@ static Vec2<float> g_mono_uv[8];
 // The relative-navigation filter of paper 002 (double and float), 100 m from its target.
 static RelativeNavFilter<double> g_nav;
 static RelativeNavFilter<float> g_nav_f;
+// ... and with the disparity-space step 2 and the nonlinear two-body + J2 mean (docs/filter.md).
+static RelativeNavFilter<double> g_nav_dj;
+static RelativeNavFilter<float> g_nav_dj_f;
 
 template <typename S>
-static bool start_nav(RelativeNavFilter<S>& f) {
+static bool start_nav(RelativeNavFilter<S>& f, bool disparity_j2 = false) {
   RelativeNavConfig<S> c;
+  if (disparity_j2) {
+    c.stereo_model = StereoModel::kDisparity;
+    c.dynamics = RelativeDynamics::kTwoBodyJ2;
+  }
   c.camera.focal_px = S(16891.9);
   c.camera.cx_px = S(1023.5);
   c.camera.cy_px = S(1023.5);
@@ -216,7 +223,7 @@ int main() {
   camf.baseline_m = 0.3f;
   if (!ok(g_fast.configure(bench::debris_camera(), cfg)) || !ok(g_paper.configure(bench::debris_camera(), paper)) ||
       !ok(g_fast_f.configure(camf, EstimatorConfig<float>())) || !ok(g_tracker.configure(TrackerConfig<double>())) ||
-      !start_nav(g_nav) || !start_nav(g_nav_f))
+      !start_nav(g_nav) || !start_nav(g_nav_f) || !start_nav(g_nav_dj, true) || !start_nav(g_nav_dj_f, true))
     return 2;
   MonoCamera<float> monocam;
   monocam.focal_px = 1090.9f;
@@ -285,6 +292,7 @@ int main() {
   int good = 0, nav_good = 0;
   for (int k = 0; k < frames; ++k) {
     nav_good += nav_step(g_nav, k, rng) + nav_step(g_nav_f, k, rng);
+    nav_good += nav_step(g_nav_dj, k, rng) + nav_step(g_nav_dj_f, k, rng);
     const double range = 80.0 - 75.0 * k / frames;  // the approach, 80 m -> 5 m
     const double w = (k % 3 == 0) ? 0.25 : ((k % 3 == 1) ? 0.5 : 0.75);
     bench::make_pair(rng, range, 60, w, g_pair);
@@ -350,13 +358,13 @@ int main() {
   const bool pipeline_ok = pc.frames_received == frames / 10 - frames / 100 && pc.frames_ok > pc.frames_received * 9 / 10 &&
                            pc.packets_rejected == static_cast<std::uint32_t>(frames / 100);
   std::printf("noalloc: %d mono-pose frames estimated\n", mono_good);
-  std::printf("noalloc: %d/%d filter epochs\n", nav_good, 2 * frames);
+  std::printf("noalloc: %d/%d filter epochs\n", nav_good, 4 * frames);
   const PipelineCounters& mc = g_mono_pipeline.counters();
   std::printf("noalloc: mono pipeline %u frames (%u ok)\n", mc.frames_received, mc.frames_ok);
   const bool mono_pipeline_ok = mc.frames_received == static_cast<std::uint32_t>(frames / 100) &&
                                 mc.frames_ok >= mc.frames_received * 9 / 10 && mc.packets_rejected == 0;
   return (n == 0 && good > frames * 9 / 10 && pipeline_ok && mono_good == frames / 10 && mono_pipeline_ok &&
-          nav_good > 2 * frames * 9 / 10)
+          nav_good > 4 * frames * 9 / 10)
              ? 0
              : 1;
 }

@@ -88,4 +88,75 @@ inline void chief_rk4_step(Vec3<S>& r_N, Vec3<S>& v_N, S mu, S h) {
   v_N += (k1v + S(2) * k2v + S(2) * k3v + k4v) * (h / S(6));
 }
 
+/// J2 acceleration [m/s^2] in ECI with z the Earth's spin axis (Vallado eq 8-30):
+/// a = -3/2 J2 mu R^2 / r^5 [x (1 - 5 z^2/r^2), y (1 - 5 z^2/r^2), z (3 - 5 z^2/r^2)].
+template <typename S>
+inline Vec3<S> j2_acceleration(const Vec3<S>& r_N, S mu, S j2, S r_eq_m) {
+  const S r2 = r_N.squaredNorm();
+  const S r = std::sqrt(r2);
+  const S z2 = r_N(2) * r_N(2) / r2;
+  const S fac = S(-1.5) * j2 * mu * r_eq_m * r_eq_m / (r2 * r2 * r);
+  return Vec3<S>(r_N(0) * (S(1) - S(5) * z2), r_N(1) * (S(1) - S(5) * z2), r_N(2) * (S(3) - S(5) * z2)) * fac;
+}
+
+/// Gravity at r_N: two-body plus J2 (j2 = 0: two-body only) [m/s^2].
+template <typename S>
+inline Vec3<S> gravity_acceleration(const Vec3<S>& r_N, S mu, S j2, S r_eq_m) {
+  Vec3<S> a = two_body_acceleration(r_N, mu);
+  if (j2 != S(0)) a += j2_acceleration(r_N, mu, j2, r_eq_m);
+  return a;
+}
+
+/// The nonlinear relative acceleration g(r_c + rho) - g(r_c) [m/s^2] of which eq 4 is the first-order
+/// term. The two-body part without cancellation (Battin 1999, section 8.4, f(q)):
+/// -mu / |r_d|^3 (rho - F r_c), q = (2 r_c.rho + rho.rho) / r_c^2,
+/// F = (1 + q)^(3/2) - 1 = q (3 + 3q + q^2) / (1 + (1 + q)^(3/2)); plus the difference of J2.
+template <typename S>
+inline Vec3<S> relative_gravity(const Vec3<S>& r_chief_N, const Vec3<S>& rho_N, S mu, S j2, S r_eq_m) {
+  const Vec3<S> r_d = r_chief_N + rho_N;
+  const S q = (S(2) * r_chief_N.dot(rho_N) + rho_N.squaredNorm()) / r_chief_N.squaredNorm();
+  const S s = std::sqrt(S(1) + q);
+  const S F = q * (S(3) + S(3) * q + q * q) / (S(1) + (S(1) + q) * s);
+  const S rd2 = r_d.squaredNorm();
+  Vec3<S> a = (rho_N - F * r_chief_N) * (-mu / (rd2 * std::sqrt(rd2)));
+  if (j2 != S(0)) a += j2_acceleration(r_d, mu, j2, r_eq_m) - j2_acceleration(r_chief_N, mu, j2, r_eq_m);
+  return a;
+}
+
+/// One RK4 step over h [s] of the chief (r_c, v_c) and the relative state (rho, rho_dot) under
+/// the nonlinear gravity (two-body + J2 per j2; both in place): the exact relative motion whose
+/// linearisation is eq 4.
+template <typename S>
+inline void relative_rk4_step(Vec3<S>& rc, Vec3<S>& vc, Vec3<S>& rho, Vec3<S>& rhod, S mu, S j2, S r_eq_m, S h) {
+  const S h2 = h / S(2);
+  const Vec3<S> k1r = vc, k1v = gravity_acceleration(rc, mu, j2, r_eq_m);
+  const Vec3<S> k1p = rhod, k1d = relative_gravity(rc, rho, mu, j2, r_eq_m);
+  const Vec3<S> r2 = rc + k1r * h2, p2 = rho + k1p * h2;
+  const Vec3<S> k2r = vc + k1v * h2, k2v = gravity_acceleration(r2, mu, j2, r_eq_m);
+  const Vec3<S> k2p = rhod + k1d * h2, k2d = relative_gravity(r2, p2, mu, j2, r_eq_m);
+  const Vec3<S> r3 = rc + k2r * h2, p3 = rho + k2p * h2;
+  const Vec3<S> k3r = vc + k2v * h2, k3v = gravity_acceleration(r3, mu, j2, r_eq_m);
+  const Vec3<S> k3p = rhod + k2d * h2, k3d = relative_gravity(r3, p3, mu, j2, r_eq_m);
+  const Vec3<S> r4 = rc + k3r * h, p4 = rho + k3p * h;
+  const Vec3<S> k4r = vc + k3v * h, k4v = gravity_acceleration(r4, mu, j2, r_eq_m);
+  const Vec3<S> k4p = rhod + k3d * h, k4d = relative_gravity(r4, p4, mu, j2, r_eq_m);
+  const S w = h / S(6);
+  rc += (k1r + S(2) * k2r + S(2) * k3r + k4r) * w;
+  vc += (k1v + S(2) * k2v + S(2) * k3v + k4v) * w;
+  rho += (k1p + S(2) * k2p + S(2) * k3p + k4p) * w;
+  rhod += (k1d + S(2) * k2d + S(2) * k3d + k4d) * w;
+}
+
+/// One RK4 step of the chief alone under two-body + J2 (j2 = 0: chief_rk4_step) [s] (in place).
+template <typename S>
+inline void chief_rk4_step_j2(Vec3<S>& r_N, Vec3<S>& v_N, S mu, S j2, S r_eq_m, S h) {
+  const S h2 = h / S(2);
+  const Vec3<S> k1r = v_N, k1v = gravity_acceleration(r_N, mu, j2, r_eq_m);
+  const Vec3<S> k2r = v_N + k1v * h2, k2v = gravity_acceleration<S>(r_N + k1r * h2, mu, j2, r_eq_m);
+  const Vec3<S> k3r = v_N + k2v * h2, k3v = gravity_acceleration<S>(r_N + k2r * h2, mu, j2, r_eq_m);
+  const Vec3<S> k4r = v_N + k3v * h, k4v = gravity_acceleration<S>(r_N + k3r * h, mu, j2, r_eq_m);
+  r_N += (k1r + S(2) * k2r + S(2) * k3r + k4r) * (h / S(6));
+  v_N += (k1v + S(2) * k2v + S(2) * k3v + k4v) * (h / S(6));
+}
+
 }  // namespace stereonav

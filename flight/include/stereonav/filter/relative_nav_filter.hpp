@@ -21,6 +21,11 @@
 // covariance, treated as independent of the bearing: with the same pixels that double-counts the
 // lateral information.
 //
+// Issue 7 additions (docs/filter.md): StereoModel::kDisparity, step 2 on the pixels (the disparity
+// decorrelated from the bearing = the right camera's column, Gaussian at any range), and
+// RelativeDynamics::kTwoBody / kTwoBodyJ2, the mean carried by the nonlinear relative motion that
+// eq 4 linearises (EKF; the covariance keeps eq 4's Phi and Q). The defaults are the first version's.
+//
 // Every covariance update is in Joseph form and symmetrised; positive definiteness is checked
 // (Cholesky) after every step, and a step that would lose it is undone (kNotPositiveDefinite).
 // Innovations are gated on their NIS (chi-square); a gated measurement returns kRejected and
@@ -40,6 +45,19 @@ namespace stereonav {
 enum class StereoModel : std::uint8_t {
   kDecorrelated = 0,  //!< depth decorrelated from the same epoch's bearing (joint-update equivalent)
   kIndependent = 1,   //!< the paper's model: stereo position independent of the bearing
+  /// Disparity space (docs/filter.md 2): the pixels themselves, whose noise is Gaussian at any
+  /// range. After the same epoch's bearing, step 2 is the disparity decorrelated from it,
+  /// p - f b_u = c_x - u_R (the right camera's column, independent of (u_L, v_L) exactly); without
+  /// it, the three normalised pixels (u_L, v_L, u_R). Non-positive disparities are measurements
+  /// too (long range), so nothing is triangulated and no depth gate applies.
+  kDisparity = 2,
+};
+
+/// How predict() carries the state's mean (the covariance always uses eq 4's transition).
+enum class RelativeDynamics : std::uint8_t {
+  kLinearEq4 = 0,   //!< paper 002 eq 4 (linear gravity gradient), the chief two-body
+  kTwoBody = 1,     //!< the nonlinear two-body relative motion g(r_c + rho) - g(r_c), RK4
+  kTwoBodyJ2 = 2,   //!< the same with the J2 term in both orbits (chief too)
 };
 
 template <typename S>
@@ -56,14 +74,21 @@ struct RelativeNavConfig {
   /// Gauss-Newton iterations of the line-of-sight update (iterated EKF; 1 = plain EKF), at most
   /// cap::kMaxFilterIterations. A 7 m prior at 100 m is a 4 deg pointing error: one linearisation
   /// leaves a second-order error of ~0.5 m that the updated covariance (mm) does not cover.
+  /// StereoModel::kDisparity's step 2 iterates as many times.
   std::uint32_t bearing_iterations = 5;
   /// Largest one-frame relative depth sigma (eq 3 at the estimated depth, x sigma_d / (f B), sigma_d
   /// the disparity noise) at which step 2 is used. Beyond it the first-order stereo model is not
   /// valid -- at 36.7 km with a 0.46 px disparity, p can be negative and the pairs that still
   /// triangulate (p >= 0.5 px) are a biased subset -- so update_stereo returns kOutOfRange and the
-  /// filter relies on the line of sight and the dynamics.
+  /// filter relies on the line of sight and the dynamics. Not used by StereoModel::kDisparity,
+  /// whose measurement (the pixels) is Gaussian at any range.
   S max_depth_rel_sigma = S(0.1);
   StereoModel stereo_model = StereoModel::kDecorrelated;
+  /// The mean's dynamics (docs/filter.md 1): eq 4 (the paper's), or the nonlinear relative motion
+  /// eq 4 linearises (EKF: the mean by RK4, the covariance by eq 4's Phi and Q).
+  RelativeDynamics dynamics = RelativeDynamics::kLinearEq4;
+  S j2 = S(1.08262668e-3);           //!< [-] Earth's J2 (EGM96), used by kTwoBodyJ2; ECI z = spin axis
+  S r_earth_m = S(6378137);          //!< [m] Earth's equatorial radius (WGS-84), for J2
   Vec3<S> r_camera_C = Vec3<S>::Zero();  //!< [m] left camera relative to the chief's reference point (paper's X_i), C
   Status validate() const;
 };
@@ -136,6 +161,12 @@ class RelativeNavFilter {
   Status kalman_update(const Eigen::Matrix<S, M, 1>& nu, const Eigen::Matrix<S, M, 6>& H,
                        const Eigen::Matrix<S, M, M>& R, S gate, S& nis);
   bool bearing_model(const Vec3<S>& r_C, Vec2<S>& h, Eigen::Matrix<S, 2, 6>& H) const;
+  /// Iterated (Gauss-Newton) update of M normalised pixel coordinates z with covariance R:
+  /// model(r_C, h, H) gives h and H at an iterate (false: no projection there).
+  template <int M, typename Model>
+  Status iterated_update(const Eigen::Matrix<S, M, 1>& z, const Eigen::Matrix<S, M, M>& R, S gate, const Model& model,
+                         S& nis);
+  Status update_stereo_disparity(const Vec2<S>& uv_left_px, const Vec2<S>& uv_right_px);
 
   RelativeNavConfig<S> cfg_;
   Vec6S x_ = Vec6S::Zero();
