@@ -112,6 +112,10 @@ def _cmd_frontend_accuracy(args: argparse.Namespace) -> int:
 def _cmd_fig3(args: argparse.Namespace) -> int:
     from stereonav.fig3 import main as fig3_main
     return fig3_main(args.out, args.samples, args.seed)
+def _cmd_pcrb(args: argparse.Namespace) -> int:
+    from stereonav.pcrb import main as pcrb_main
+    from stereonav.sim.scenario import parse_override
+    return pcrb_main(args.preset, args.trials, args.seed, args.out, dict(parse_override(s) for s in args.set))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -203,6 +207,14 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--samples", type=int, default=4000, help="noisy pixel pairs per range (default 4000)")
     g.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     g.set_defaults(func=_cmd_fig3)
+    pc = sub.add_parser("pcrb", help="posterior Cramer-Rao bound of a formation preset, the flight filter's RMS "
+                        "position error against it (docs/filter.md)")
+    pc.add_argument("preset", help="formation preset (formation-flying, formation-flying-close)")
+    pc.add_argument("--trials", type=int, default=100, help="filter trials (default 100)")
+    pc.add_argument("--seed", type=int, default=0, help="campaign seed (default 0: the trials of `stereonav run`)")
+    pc.add_argument("--out", default="docs/results/formation", help="output directory (default: docs/results/formation)")
+    pc.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="preset override (repeatable)")
+    pc.set_defaults(func=_cmd_pcrb)
     return p
 
 

@@ -160,5 +160,22 @@ def test_formation_campaign_end_to_end(tmp_path):
     assert 1.0 < s["position_error_m_at_50s"] < 30.0
     assert s["filter_sigma"]["depth_m_at_50s"] > 5.0 > s["filter_sigma"]["lateral_m_at_50s"]
     assert s["information_limit"]["stereo_depth_sigma_per_frame_m"] > 1e5
-    for name in ("report.html", "errors_position.png", "errors_velocity.png", "nees_nis.png"):
+    # The posterior Cramer-Rao bound of the same model: 1 m at 50 s is out of reach for any estimator.
+    b = s["pcrb"]
+    assert b["position_m_at_50s"] > 10.0 and b["position_m_at_50s_q0"] > 10.0
+    assert b["position_below_1m_possible_at_50s"] is False
+    assert b["max_position_over_range_after_50s"] < 0.01
+    assert 0.0 < b["rms_over_bound_at_50s"] < 3.0  # 3 trials: one draw of the unobserved depth
+    assert s["campaign"]["dynamics"] == "two_body_j2" and s["campaign"]["stereo_model"] == "disparity"
+    for name in ("report.html", "errors_position.png", "errors_velocity.png", "nees_nis.png", "pcrb.png"):
         assert (out / name).stat().st_size > 1000
+
+
+def test_config_names_of_the_added_models():
+    c = fl.RelativeNavFilterConfig(_cam(), stereo_model="disparity", dynamics="two_body_j2")
+    assert c.stereo_model == "disparity" and c.dynamics == "two_body_j2"
+    assert fl.RelativeNavFilterConfig(_cam()).dynamics == "eq4"  # the first version's default
+    with pytest.raises(ValueError, match="dynamics"):
+        fl.RelativeNavFilterConfig(_cam(), dynamics="kepler")
+    with pytest.raises(ValueError):
+        fl.RelativeNavFilterConfig(_cam(), dynamics="two_body_j2", j2=-1.0)

@@ -13,7 +13,8 @@ One trial (:func:`trial`) of a formation preset (``formation-flying``, ``formati
    at t0 (a GNSS fix; the filter carries it by two-body RK4), white acceleration of PSD
    q = process_noise_mps2^2 * dt. At t0 the first frame is processed; afterwards every frame is
    ``predict(dt)``, ``update_bearing(uv_L)`` (step 1) and ``update_stereo(uv_L, uv_R)`` (step 2),
-   with ``filter.stereo_model`` ("decorrelated" or the paper's "independent").
+   with ``filter.stereo_model`` ("disparity", "decorrelated" or the paper's "independent") and
+   ``filter.dynamics`` ("eq4", "two_body", "two_body_j2": the mean's model).
 4. Scoring after each frame: the error e = x_est - x_true in C axes (x = depth along the
    boresight), the filter's sigmas in C, NEES e^T P^-1 e (6 dof) and of the position (3 dof),
    and the NIS of both steps with their statuses.
@@ -22,7 +23,9 @@ The summary (:func:`build_summary`) carries the issue's four headline keys at th
 (``position_error_m_at_50s``, ``position_error_m_at_100s``, ``velocity_error_mps_at_100s``: RMS
 over trials; ``nees_in_bounds_fraction``: share of time steps whose average NEES over the trials
 lies inside its two-sided 95 % chi-square interval), the NEES/NIS statistics, the goals of
-paper 002 against this run, and the information limit at the run's range (docs/filter.md).
+paper 002 against this run, the information limit at the run's range, and ``pcrb``: the posterior
+Cramér-Rao bound of the same model (:mod:`stereonav.pcrb`) with the run's RMS error over it
+(docs/filter.md).
 """
 from __future__ import annotations
 
@@ -74,7 +77,8 @@ def filter_config(preset: Mapping, rig=None):
                                       pixel_sigma_px=float(cam["pixel_noise_px"]),
                                       match_sigma_px=float(cam["matching_noise_px"]),
                                       accel_psd=float(f["process_noise_mps2"]) ** 2 * dt,
-                                      stereo_model=str(f.get("stereo_model", "decorrelated")))
+                                      stereo_model=str(f.get("stereo_model", "decorrelated")),
+                                      dynamics=str(f.get("dynamics") or "eq4"))
 
 
 def pixel_measurements(rig, r_TC_C: np.ndarray, sigma_p: float, sigma_m: float, rng) -> tuple[np.ndarray, np.ndarray]:
@@ -266,7 +270,8 @@ def build_summary(store, cfg, chash: str) -> dict:
         "campaign": {"scenario": cfg.scenario, "seed": int(cfg.seed), "trials": int(cfg.trials), "frames": cfg.frames,
                      "overrides": cfg.overrides, "trial_fn": cfg.trial_fn, "config_hash": chash,
                      "camera_variant": cfg.preset["camera"].get("variant"),
-                     "stereo_model": cfg.preset["filter"].get("stereo_model", "decorrelated")},
+                     "stereo_model": cfg.preset["filter"].get("stereo_model", "decorrelated"),
+                     "dynamics": cfg.preset["filter"].get("dynamics") or "eq4"},
         "trials": {"requested": int(cfg.trials), "stored": len(records),
                    "ok": sum(1 for r in records if r["status"] == "ok"), "error": len(errors),
                    "error_indices": [r["idx"] for r in errors]},
@@ -325,6 +330,7 @@ def build_summary(store, cfg, chash: str) -> dict:
         "range_m": {"t0": _r(float(a["range_m"][0, 0])), "min": _r(float(np.min(a["range_m"]))),
                     "max": _r(float(np.max(a["range_m"])))},
     })
+    out["pcrb"] = _pcrb_block(cfg, a)
     out["goals"] = {
         "position_below_1m_at_50s": {"value": at50["rms"], "target": GOAL_POSITION_M,
                                      "met": bool(at50["rms"] is not None and at50["rms"] < GOAL_POSITION_M)},
@@ -335,6 +341,29 @@ def build_summary(store, cfg, chash: str) -> dict:
                                                 and nees["in_bounds_fraction"] >= GOAL_NEES_FRACTION)},
         "paper_002_position_about_1m_at_100s": {"value": at100["rms"], "paper": 1.0},
     }
+    return out
+
+
+def _pcrb_block(cfg, a: Mapping) -> dict | None:
+    """The posterior Cramér-Rao bound of this preset (:mod:`stereonav.pcrb`) at 50 / 100 s, and the
+    campaign's RMS position error over it (a ratio near 1: the filter reaches the bound)."""
+    from stereonav import pcrb
+
+    from .trials import limit_frames
+
+    preset = limit_frames(cfg.preset, cfg.frames) if cfg.frames else cfg.preset
+    bound, bound0 = pcrb.formation_pcrb(preset), pcrb.formation_pcrb(preset, q=0.0)
+    t = a["t_s"][0]
+    if bound["t"].shape != t.shape or not np.allclose(bound["t"], t):
+        return None
+    rms = np.sqrt(np.nanmean(a["pos_err_m"] ** 2, axis=0))
+    out = {k: _r(v) if isinstance(v, float) else v for k, v in pcrb.summary_values(bound, bound0).items()}
+    ratio = rms / bound["pos_m"]
+    k50 = np.flatnonzero(np.abs(t - GOAL_TIME_S) < 1e-6)
+    k100 = np.flatnonzero(np.abs(t - PAPER_TIME_S) < 1e-6)
+    out["rms_over_bound_at_50s"] = _r(ratio[k50[0]]) if k50.size else None
+    out["rms_over_bound_at_100s"] = _r(ratio[k100[0]]) if k100.size else None
+    out["rms_over_bound_range"] = [_r(np.min(ratio)), _r(np.max(ratio))]
     return out
 
 
@@ -359,6 +388,8 @@ def summary_lines(s: Mapping) -> list[str]:
             f"  NEES mean {_g(s['consistency']['nees']['mean'])} (6 dof), in its 95 % band at "
             f"{_g(s['nees_in_bounds_fraction'])} of the steps; NIS bearing mean "
             f"{_g(s['consistency']['nis_bearing']['mean'])} (2 dof)",
+            (f"  PCRB (same model): {_g(s['pcrb']['position_m_at_50s'])} m at 50 s, {_g(s['pcrb']['position_m_at_100s'])} m "
+             f"at 100 s; RMS / bound {_g(s['pcrb']['rms_over_bound_at_50s'])} at 50 s" if s.get("pcrb") else "  PCRB: n/a"),
             "  goals: " + ", ".join(f"{k} {'met' if v['met'] else 'NOT met'}" for k, v in g.items() if "met" in v)]
 
 
@@ -464,6 +495,16 @@ def write_report(out_dir, store, cfg, summary: Mapping) -> Path:
         _plot_errors(plt, a, out / "errors_velocity.png", vel=True)
         _plot_consistency(plt, a, out / "nees_nis.png")
         plots = ["errors_position.png", "errors_velocity.png", "nees_nis.png"]
+        from stereonav import pcrb
+
+        from .trials import limit_frames
+
+        preset = limit_frames(cfg.preset, cfg.frames) if cfg.frames else cfg.preset
+        bound, bound0 = pcrb.formation_pcrb(preset), pcrb.formation_pcrb(preset, q=0.0)
+        if bound["t"].shape == a["t_s"][0].shape:
+            cmp = pcrb.compare(bound, {"err_C": a["err_C"], "sigma_C": a["sigma_C"]})
+            pcrb._plot(out / "pcrb.png", cfg.scenario, bound, bound0, cmp, a["err_C"].shape[0])
+            plots.append("pcrb.png")
 
     def row(k, v):
         return f"<tr><td>{html.escape(str(k))}</td><td>{html.escape(str(v))}</td></tr>"
@@ -474,6 +515,7 @@ def write_report(out_dir, store, cfg, summary: Mapping) -> Path:
     info = [row(k, v) for k, v in (summary.get("information_limit") or {}).items()]
     sig = [row(k, v) for k, v in (summary.get("filter_sigma") or {}).items()]
     cons = [row(k, v) for k, v in (summary.get("consistency") or {}).items()]
+    bnd = [row(k, v) for k, v in (summary.get("pcrb") or {}).items()]
     camp = [row(k, v) for k, v in summary["campaign"].items()]
     imgs = "".join(f'<p><img src="{p}" alt="{p}"></p>' for p in plots)
     text = f"""<!DOCTYPE html>
@@ -485,6 +527,7 @@ font-size:13px}} table{{border-collapse:collapse;margin-bottom:1em}}</style></he
 <h2>Goals</h2><table>{''.join(goals)}</table>
 <h2>Filter sigma</h2><table>{''.join(sig)}</table>
 <h2>Information at this range</h2><table>{''.join(info)}</table>
+<h2>Posterior Cramér-Rao bound</h2><table>{''.join(bnd)}</table>
 <h2>Consistency</h2><table>{''.join(cons)}</table>
 <h2>Campaign</h2><table>{''.join(camp)}</table>
 <h2>Plots</h2>{imgs}

@@ -199,8 +199,12 @@ SCHEMA: dict[str, Field] = {
     "mono.target_rms_px": _f("stop the DE once the RMS misfit is below this (0: all generations) [px]", default=0.0, ge=0.0),
     "mono.rk4_steps": _i("RK4 steps per frame of the dynamics prediction [-]", default=4, ge=1, le=1000),
     "mono.gross_error_deg": _f("attitude error counted as a failure (wrong minimum) [deg]", default=5.0, gt=0.0),
-    "filter.stereo_model": _s("second filter step: 'decorrelated' from the bearing (DESIGN.md 5.7, the filter's default) or the paper's 'independent'",
-                              choices=("decorrelated", "independent")),
+    "filter.stereo_model": _s("second filter step: 'decorrelated' from the bearing (DESIGN.md 5.7, the filter's default), the paper's 'independent', "
+                              "or 'disparity' (the pixels: the disparity decorrelated from the bearing, Gaussian at any range)",
+                              choices=("decorrelated", "independent", "disparity")),
+    "filter.dynamics": _s("the filter's mean dynamics: paper 002 eq 4 ('eq4', the filter's default), or the nonlinear relative "
+                          "motion it linearises, 'two_body' or 'two_body_j2' (docs/filter.md section 1)",
+                          choices=("eq4", "two_body", "two_body_j2")),
     "montecarlo.kind": _s("campaign kind: trial, summary and report (stereonav.montecarlo.kinds)", default="debris",
                           choices=("debris", "formation", "separation")),
     "montecarlo.trials": _i("number of Monte Carlo trials", default=100, ge=1),
