@@ -115,7 +115,8 @@ def _cmd_fig3(args: argparse.Namespace) -> int:
 def _cmd_pcrb(args: argparse.Namespace) -> int:
     from stereonav.pcrb import main as pcrb_main
     from stereonav.sim.scenario import parse_override
-    return pcrb_main(args.preset, args.trials, args.seed, args.out, dict(parse_override(s) for s in args.set))
+    return pcrb_main(args.preset, args.trials, args.seed, args.out, dict(parse_override(s) for s in args.set),
+                     args.ideal_seeds)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -214,6 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
     pc.add_argument("--seed", type=int, default=0, help="campaign seed (default 0: the trials of `stereonav run`)")
     pc.add_argument("--out", default="docs/results/formation", help="output directory (default: docs/results/formation)")
     pc.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="preset override (repeatable)")
+    pc.add_argument("--ideal-seeds", type=int, default=0, help="also score an ideal linear Kalman filter of the bound's "
+                    "model on the NEES goal over this many seeds (default 0: no)")
     pc.set_defaults(func=_cmd_pcrb)
     return p
 

@@ -35,7 +35,8 @@ from typing import Mapping
 
 import numpy as np
 
-__all__ = ["pixel_jacobian", "discrete_models", "pcrb_recursion", "formation_pcrb", "monte_carlo", "main"]
+__all__ = ["pixel_jacobian", "discrete_models", "pcrb_recursion", "formation_pcrb", "monte_carlo", "ideal_nees_fractions",
+           "main"]
 
 
 def pixel_jacobian(r_TC_C: np.ndarray, dcm_CN: np.ndarray, focal_px: float, baseline_m: float) -> np.ndarray:
@@ -161,6 +162,47 @@ def monte_carlo(preset: Mapping, trials: int, seed: int = 0, progress: bool = Tr
     return {"err_C": err, "sigma_C": sig}
 
 
+def ideal_nees_fractions(preset: Mapping, seeds: int, trials: int = 100) -> np.ndarray:
+    """What a perfectly consistent filter scores on the issue's NEES goal: the linear Kalman filter
+    of the bound's model (same P0, Phi, Q, pixel Jacobians at the truth, Sigma), its errors driven
+    by sampled prior and pixel noise, ``trials`` runs per seed; per seed, the share of time steps
+    whose average NEES lies in its two-sided 95 % chi-square band (seeds 0..seeds-1)."""
+    from scipy.stats import chi2
+
+    from stereonav.sim.camera import StereoRig
+
+    truth, rc_mid = _truth_and_chief(preset)
+    rig = StereoRig.from_preset(preset["camera"])
+    cam, flt = preset["camera"], preset["filter"]
+    H = np.array([pixel_jacobian(r, truth.dcm_CN, rig.focal_px, rig.baseline_m) for r in truth.r_TC_C])
+    q = float(flt["process_noise_mps2"]) ** 2 * float(preset["scenario"]["dt_s"])
+    Phi, Q = discrete_models(rc_mid, np.diff(truth.t), q)
+    sp, sm = float(cam["pixel_noise_px"]), float(cam["matching_noise_px"])
+    Sigma = np.diag([sp * sp, sp * sp, sm * sm])
+    sd = np.array([float(flt["initial_position_error_m"])] * 3 + [float(flt["initial_velocity_error_mps"])] * 3)
+    K = truth.t.size
+    lo, hi = chi2.ppf([0.025, 0.975], 6 * trials) / trials
+    out = []
+    for seed in range(seeds):
+        rng = np.random.default_rng(seed)
+        e = rng.standard_normal((trials, 6)) * sd
+        P = np.diag(sd * sd)
+        avg = np.zeros(K)
+        for k in range(K):
+            if k:
+                P = Phi[k - 1] @ P @ Phi[k - 1].T + Q[k - 1]
+                e = e @ Phi[k - 1].T
+            Hk = H[k]
+            G = P @ Hk.T @ np.linalg.inv(Hk @ P @ Hk.T + Sigma)
+            v = rng.standard_normal((trials, 3)) * np.sqrt(np.diag(Sigma))
+            e = e - (e @ Hk.T - v) @ G.T
+            I_GH = np.eye(6) - G @ Hk
+            P = I_GH @ P @ I_GH.T + G @ Sigma @ G.T
+            avg[k] = np.mean(np.einsum("ni,ij,nj->n", e, np.linalg.inv(P), e))
+        out.append(float(np.mean((avg >= lo) & (avg <= hi))))
+    return np.array(out)
+
+
 def _rms(x: np.ndarray) -> np.ndarray:
     return np.sqrt(np.mean(x * x, axis=0))
 
@@ -227,7 +269,7 @@ def summary_values(bound: Mapping, bound0: Mapping) -> dict:
 
 
 def main(preset_name: str, trials: int = 100, seed: int = 0, out: str = "docs/results/formation",
-         overrides: Mapping | None = None) -> int:
+         overrides: Mapping | None = None, ideal_seeds: int = 0) -> int:
     from stereonav.sim.scenario import load_preset
 
     preset = load_preset(preset_name, dict(overrides or {}))
@@ -253,6 +295,12 @@ def main(preset_name: str, trials: int = 100, seed: int = 0, out: str = "docs/re
            "ratio_rms_to_bound": {"at_50s": _at(t, cmp["pos_rms_m"] / bound["pos_m"], 50.0),
                                   "at_100s": _at(t, cmp["pos_rms_m"] / bound["pos_m"], 100.0),
                                   "max_after_10s": float(np.max((cmp["pos_rms_m"] / bound["pos_m"])[t >= 10.0]))}}
+    if ideal_seeds:
+        fr = ideal_nees_fractions(preset, ideal_seeds, trials)
+        res["ideal_filter_nees_in_bounds_fraction"] = {"seeds": ideal_seeds, "fractions": [round(x, 3) for x in fr],
+                                                       "seeds_at_or_above_0.9": int(np.sum(fr >= 0.9))}
+        print(f"  ideal linear Kalman filter, {ideal_seeds} seeds x {trials} runs: NEES in band >= 90 % of the steps "
+              f"for {int(np.sum(fr >= 0.9))} seeds (mean fraction {fr.mean():.3f}, min {fr.min():.2f})")
     (out_dir / f"pcrb_{name}.json").write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
     b, f = res["bound"], res["filter"]
     print(f"  at 50 s: filter RMS {f['position_m_at_50s']:.4g} m, bound {b['position_m_at_50s']:.4g} m "

@@ -117,3 +117,12 @@ def test_at_the_papers_range_the_depth_bound_is_the_prior_carried_by_the_dynamic
     assert 0.9 * depth_prior < b["depth_m"][-1] <= depth_prior * (1 + 1e-9)
     assert b["pos_m"][-1] > 10.0
     assert b["lateral_m"][-1] < 1.0  # the bearings do pin the lateral position
+
+
+def test_ideal_filter_scores_the_nees_goal_like_a_consistent_filter():
+    # The linear Kalman filter of the bound's own model is consistent by construction: over a few seeds
+    # its average NEES is in band at most steps (fractions in [0, 1], mean well above one half).
+    p = load_preset("formation-flying-close", {"scenario.duration_s": 40.0})
+    fr = pcrb.ideal_nees_fractions(p, seeds=4, trials=50)
+    assert fr.shape == (4,) and np.all((fr >= 0.0) & (fr <= 1.0))
+    assert fr.mean() > 0.6
