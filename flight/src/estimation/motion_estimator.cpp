@@ -97,7 +97,7 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
     if (!ok(triangulate_parallel(cam_, uvL_t1[i], uvR_t1[i], b))) continue;
     p0_[nvalid_] = a;
     p1_[nvalid_] = b;
-    m1_[nvalid_] = unit_vector(b);  // eq 10
+    if (cfg_.method == EstimatorMethod::kPaper) m1_[nvalid_] = unit_vector(b);  // eq 10 (the DE cost only)
     cov0_[nvalid_] = triangulation_covariance_unit(cam_, uvL_t[i], uvR_t[i](0));
     cov1_[nvalid_] = triangulation_covariance_unit(cam_, uvL_t1[i], uvR_t1[i](0));
     z0_[nvalid_] = Vec3<S>(uvL_t[i](0), uvL_t[i](1), uvR_t[i](0));
@@ -296,11 +296,13 @@ void apply_step(const Vec6<S>& d, const Mat3<S>& A, Vec3<S>& sigma, Vec3<S>& r_c
 // start (a RANSAC hypothesis) it converges in two or three steps; it stops when a step is below
 // 1 % of a standard deviation (delta^T H delta < 1e-4 sigma_px^2) and falls back to the previous
 // iterate if a step ever increases the cost. H_out gets the normal matrix at the returned model.
+// tol_sigma2 is the stop in units of sigma^2 (1e-4 = 1 % of a sigma; looser when a bundle
+// adjustment follows, which converges the last fraction of a sigma itself).
 template <typename S>
 bool MotionEstimator<S>::gauss_newton(Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n,
-                                      std::uint32_t iters, Mat6<double>* H_out) {
+                                      std::uint32_t iters, Mat6<double>* H_out, S tol_sigma2) {
   if (n < 3) return false;
-  const S tol = S(1e-4) * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px;
+  const S tol = tol_sigma2 * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px;
   Model cur = m;
   System sys = accumulate(cur, W, idx, n);
   Model prev = cur;
@@ -332,16 +334,44 @@ bool MotionEstimator<S>::gauss_newton(Model& m, const Mat3<S>* W, const std::uin
 namespace {
 
 /// Stereo projection pi(X) = (cx + f y/x, cy + f z/x, cx + f (y - B)/x) [px] (DESIGN.md section 3)
-/// and its Jacobian; false when the point is not in front of the cameras.
+/// with its Jacobian in factored form: D = fx [[-a, 1, 0], [-b, 0, 1],
+/// [-c, 1, 0]], fx = f/x, a = y/x, b = z/x, c = (y - B)/x, so that D^T D and D^T r cost a handful
+/// of operations instead of 3x3 products; false when the point is not in front of the cameras.
 template <typename S>
-bool project_stereo(const StereoCamera<S>& c, const Vec3<S>& X, Vec3<S>& z, Mat3<S>& D) {
+struct StereoLin {
+  Vec3<S> z;  //!< [px] pi(X)
+  S fx, a, b, c;
+};
+
+template <typename S>
+bool project_lin(const StereoCamera<S>& cam, const Vec3<S>& X, StereoLin<S>& l) {
   if (!(X(0) > S(0))) return false;
-  const S ix = S(1) / X(0), fx = c.focal_px * ix;
-  z << c.cx_px + fx * X(1), c.cy_px + fx * X(2), c.cx_px + fx * (X(1) - c.baseline_m);
-  D << -fx * X(1) * ix, fx, S(0),
-       -fx * X(2) * ix, S(0), fx,
-       -fx * (X(1) - c.baseline_m) * ix, fx, S(0);
+  const S ix = S(1) / X(0);
+  l.fx = cam.focal_px * ix;
+  l.a = X(1) * ix;
+  l.b = X(2) * ix;
+  l.c = (X(1) - cam.baseline_m) * ix;
+  l.z << cam.cx_px + cam.focal_px * l.a, cam.cy_px + cam.focal_px * l.b, cam.cx_px + cam.focal_px * l.c;
   return true;
+}
+
+/// D^T D for the factored Jacobian (symmetric 3x3, in double).
+template <typename S>
+Mat3<double> stereo_dtd(const StereoLin<S>& l) {
+  const double f2 = static_cast<double>(l.fx) * static_cast<double>(l.fx);
+  const double a = l.a, b = l.b, c = l.c;
+  Mat3<double> M;
+  M << f2 * (a * a + b * b + c * c), -f2 * (a + c), -f2 * b,
+       -f2 * (a + c), 2.0 * f2, 0.0,
+       -f2 * b, 0.0, f2;
+  return M;
+}
+
+/// D^T r for the factored Jacobian (in double).
+template <typename S>
+Vec3<double> stereo_dtr(const StereoLin<S>& l, const Vec3<S>& r) {
+  const double fx = l.fx;
+  return Vec3<double>(-fx * (l.a * r(0) + l.b * r(1) + l.c * r(2)), fx * (r(0) + r(2)), fx * r(1));
 }
 
 }  // namespace
@@ -349,83 +379,106 @@ bool project_stereo(const StereoCamera<S>& c, const Vec3<S>& X, Vec3<S>& z, Mat3
 // Two-frame bundle adjustment over the listed inliers: unknowns the motion (dtheta, du as in
 // accumulate()) and every landmark P_i at t; residuals the six pixels (u_L, v_L, u_R) at t and
 // t + 1, i.i.d. unit noise -- exactly the model of the Cramer-Rao bound (DESIGN.md section 6).
-// Each landmark's 3x3 block is eliminated (Schur complement), so one iteration costs O(n) 3x3
-// and 6x3 products. Levenberg-Marquardt damping on the reduced 6x6 system; bounded iterations.
-// H_out gets the reduced normal matrix (the motion's Fisher information times sigma_px^2).
+// Each landmark's 3x3 block is eliminated (Schur complement). With D0, D1 the projection
+// Jacobians at t and t + 1, M = D1^T D1 and J = [[q x]; I] (6x3), the landmark's terms are
+//   G = -D1 J^T,  W = -J M A,  U = D0^T D0 + A^T M A,
+// so its Schur term G^T G - W U^-1 W^T = J K J^T with the 3x3 K = M - M A U^-1 A^T M (the
+// information of the motion residual once the landmark is eliminated), and its reduced gradient
+// is -J h with h = D1^T r1 - M A U^-1 g_P, g_P = D0^T r0 + A^T D1^T r1: one iteration is a few
+// 3x3 products per landmark, the same structure as the weighted system of accumulate().
+// Levenberg-Marquardt damping on the reduced 6x6 system (re-solved at the same linearisation when
+// a trial step fails); at most min(bundle_iterations, max_linearisations) steps, stopping once a step is below 10 % of a
+// standard deviation. H_out gets the reduced normal matrix of the last linearisation (the
+// motion's Fisher information times sigma_px^2; the step after it is within a fraction of a sigma).
 template <typename S>
-bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, Mat6<double>& H_out) {
+bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n,
+                                       std::uint32_t max_linearisations, Mat6<double>& H_out) {
   if (n < 3) return false;
   for (std::size_t k = 0; k < n; ++k) ba_p_[k] = p0_[idx[k]];
+  constexpr int kMaxDampingTries = 3;  // trial steps per linearisation
+  const S tol = S(1e-2) * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px;
+  const std::uint32_t steps = cfg_.bundle_iterations;
+  const std::uint32_t cap_steps = steps < max_linearisations ? steps : max_linearisations;
+  const std::uint32_t linearisations = cap_steps < 1 ? 1u : cap_steps;
   S lambda = S(1e-6);
-  S cost = S(3.0e38);
   bool have_h = false;
-  for (std::uint32_t it = 0; it <= cfg_.bundle_iterations; ++it) {
-    // Linearise at (m, P): reduced system H dm = -b.
-    Mat6<double> H = Mat6<double>::Zero();  // double in both builds (see accumulate())
-    Vec6<S> b = Vec6<S>::Zero();
-    S c = S(0);
+  for (std::uint32_t it = 0; it < linearisations; ++it) {
+    // Linearise at (m, P): reduced system H dm = -b, formed in double in both builds (the Schur
+    // term is a difference of two large PSD terms; see accumulate() on the float build).
+    const Mat3<double> Ad = m.A.template cast<double>();
+    Mat3<double> Htt = Mat3<double>::Zero(), Htu = Mat3<double>::Zero(), Huu = Mat3<double>::Zero();
+    Vec3<double> bt = Vec3<double>::Zero(), bu = Vec3<double>::Zero();
+    S cost = S(0);
     for (std::size_t k = 0; k < n; ++k) {
       const std::uint32_t i = idx[k];
       const Vec3<S> q = m.A * (ba_p_[k] - m.r_c);
-      Vec3<S> zp0, zp1;
-      Mat3<S> D0, D1;
-      if (!project_stereo(cam_, ba_p_[k], zp0, D0) || !project_stereo(cam_, q, zp1, D1)) return false;
-      const Vec3<S> r0 = zp0 - z0_[i], r1 = zp1 - z1_[i];
-      c += r0.squaredNorm() + r1.squaredNorm();
-      const Mat3<S> D1A = D1 * m.A;
-      Eigen::Matrix<S, 3, 6> G;
-      G.template leftCols<3>() = D1 * skew(q);  // dq/dtheta = [q x]
-      G.template rightCols<3>() = -D1;          // dq/du = -I
-      const Mat3<S> U = D0.transpose() * D0 + D1A.transpose() * D1A;
-      Mat3<S> Ui;
+      StereoLin<S> l0, l1;
+      if (!project_lin(cam_, ba_p_[k], l0) || !project_lin(cam_, q, l1)) return false;
+      const Vec3<S> r0 = l0.z - z0_[i], r1 = l1.z - z1_[i];
+      cost += r0.squaredNorm() + r1.squaredNorm();
+      const Mat3<double> M = stereo_dtd(l1);
+      const Mat3<double> AtM = Ad.transpose() * M;  // (M A)^T
+      const Mat3<double> U = stereo_dtd(l0) + AtM * Ad;
+      Mat3<double> Ui;
       if (!inverse_spd3(U, Ui)) return false;
-      const Eigen::Matrix<S, 6, 3> W = G.transpose() * D1A;
-      const Vec3<S> gp = D0.transpose() * r0 + D1A.transpose() * r1;
-      const Eigen::Matrix<S, 6, 3> WUi = W * Ui;
-      {  // the Schur term G'G - W U^-1 W' (PSD) formed in double from the float blocks
-        const Eigen::Matrix<double, 3, 6> Gd = G.template cast<double>();
-        const Eigen::Matrix<double, 6, 3> Wd = W.template cast<double>();
-        Mat3<double> Uid;
-        if (!inverse_spd3(Mat3<double>(U.template cast<double>()), Uid)) return false;
-        H.noalias() += Gd.transpose() * Gd - Wd * Uid * Wd.transpose();
-      }
-      b.noalias() += G.transpose() * r1 - WUi * gp;
-      ba_uinv_[k] = Ui;
-      ba_w_[k] = W;
-      ba_gp_[k] = gp;
+      const Mat3<double> MAUi = AtM.transpose() * Ui;
+      const Mat3<double> K = M - MAUi * AtM;
+      const Vec3<double> D1r1 = stereo_dtr(l1, r1);
+      const Vec3<double> gp = stereo_dtr(l0, r0) + Ad.transpose() * D1r1;
+      const Vec3<double> h = D1r1 - MAUi * gp;
+      const Vec3<double> qd = q.template cast<double>();
+      const Mat3<double> Q = skew(qd);
+      const Mat3<double> QK = Q * K;
+      Htt.noalias() -= QK * Q;  // J K J^T, top-left: -[q x] K [q x]
+      Htu += QK;
+      Huu += K;
+      bt -= qd.cross(h);
+      bu -= h;
+      ba_uinv_[k] = Ui.template cast<S>();
+      ba_atm_[k] = AtM.template cast<S>();
+      ba_gp_[k] = gp.template cast<S>();
+      ba_q_[k] = q;
     }
-    // Steps are committed only after the cost check below, so c never exceeds the last accepted
-    // cost; this guard only protects against round-off in the re-evaluation.
-    if (c > cost) return have_h;
-    cost = c;
+    Mat6<double> H;
+    H.template topLeftCorner<3, 3>() = Htt;
+    H.template topRightCorner<3, 3>() = Htu;
+    H.template bottomLeftCorner<3, 3>() = Htu.transpose();
+    H.template bottomRightCorner<3, 3>() = Huu;
     H_out = H;
     have_h = true;
-    if (it == cfg_.bundle_iterations) break;
-    Vec6<S> d;
-    if (!solve6(H, b, lambda, d)) return true;  // keep the current (already consistent) estimate
-    // Back-substitution for the landmarks and a trial step; accept only if the cost drops.
-    Vec3<S> s2 = m.sigma, rc2 = m.r_c;
-    apply_step(d, m.A, s2, rc2);
-    const Model m2 = make_model(s2, rc2);
-    S c2 = S(0);
-    bool in_front = true;
-    for (std::size_t k = 0; k < n && in_front; ++k) {
-      const Vec3<S> P2 = ba_p_[k] - ba_uinv_[k] * (ba_gp_[k] + ba_w_[k].transpose() * d);
-      Vec3<S> zp0, zp1;
-      Mat3<S> D;
-      in_front = project_stereo(cam_, P2, zp0, D) && project_stereo(cam_, Vec3<S>(m2.A * (P2 - m2.r_c)), zp1, D);
-      c2 += (zp0 - z0_[idx[k]]).squaredNorm() + (zp1 - z1_[idx[k]]).squaredNorm();
+    if (cfg_.bundle_iterations == 0) break;
+    Vec6<S> b;
+    b << bt.template cast<S>(), bu.template cast<S>();
+    // Back-substitution for the landmarks, dP = -U^-1 (g_P + W^T d) with W^T d = -A^T M (du - q x
+    // dtheta), and a trial step; accepted only if the cost drops, else more damping.
+    bool accepted = false;
+    Vec6<S> d = Vec6<S>::Zero();
+    for (int tr = 0; tr < kMaxDampingTries && !accepted; ++tr) {
+      if (!solve6(H, b, lambda, d)) return true;  // keep the current (already consistent) estimate
+      Vec3<S> s2 = m.sigma, rc2 = m.r_c;
+      apply_step(d, m.A, s2, rc2);
+      const Model m2 = make_model(s2, rc2);
+      const Vec3<S> dth = d.template head<3>(), du = d.template tail<3>();
+      S c2 = S(0);
+      bool in_front = true;
+      for (std::size_t k = 0; k < n && in_front; ++k) {
+        const Vec3<S> P2 = ba_p_[k] - ba_uinv_[k] * (ba_gp_[k] - ba_atm_[k] * (du - ba_q_[k].cross(dth)));
+        StereoLin<S> l0, l1;
+        in_front = project_lin(cam_, P2, l0) && project_lin(cam_, Vec3<S>(m2.A * (P2 - m2.r_c)), l1);
+        if (in_front) c2 += (l0.z - z0_[idx[k]]).squaredNorm() + (l1.z - z1_[idx[k]]).squaredNorm();
+      }
+      if (!in_front || !(c2 < cost)) {
+        lambda = lambda < S(1e-3) ? S(1e-3) : lambda * S(10);
+        continue;
+      }
+      accepted = true;
+      for (std::size_t k = 0; k < n; ++k)
+        ba_p_[k] -= ba_uinv_[k] * (ba_gp_[k] - ba_atm_[k] * (du - ba_q_[k].cross(dth)));
+      m = m2;
+      lambda = lambda * S(0.1) > S(1e-9) ? lambda * S(0.1) : S(1e-9);
     }
-    if (!in_front || !(c2 < cost)) {
-      lambda = lambda < S(1e-3) ? S(1e-3) : lambda * S(10);
-      continue;  // re-solve with more damping at the same linearisation point next iteration
-    }
-    for (std::size_t k = 0; k < n; ++k) ba_p_[k] -= ba_uinv_[k] * (ba_gp_[k] + ba_w_[k].transpose() * d);
-    m = m2;
-    lambda = lambda * S(0.1) > S(1e-9) ? lambda * S(0.1) : S(1e-9);
-    // Converged once a step is below 10 % of a standard deviation (H is in unit-pixel scale):
-    // H from before that step stands for the covariance (it moves by a negligible amount).
-    if (static_cast<S>(d.template cast<double>().dot(H * d.template cast<double>())) < S(1e-2) * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px) break;
+    if (!accepted) break;  // no descent at this linearisation: converged to round-off
+    if (static_cast<S>(d.template cast<double>().dot(H * d.template cast<double>())) < tol) break;
   }
   return have_h && all_finite(m.sigma) && all_finite(m.r_c);
 }
@@ -701,7 +754,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       okr = cfg_.de_refine_generations == 0 || de_fit(cur, ninl, m, S(0.5), cfg_.de_refine_generations, m);
       have_h = false;
     } else {
-      okr = gauss_newton(m, w_exact_, cur, ninl, cfg_.refine_iterations, &H);
+      okr = gauss_newton(m, w_exact_, cur, ninl, cfg_.refine_iterations, &H, bundle ? S(1e-2) : S(1e-4));
       have_h = okr;
     }
     if (!okr) return fail(Status::kDegenerate);
@@ -718,8 +771,13 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   // re-classification with the weights at its result (a second adjustment if that changed it).
   if (bundle) {
     for (int round = 0; round < 2; ++round) {
-      if (!bundle_adjust(m, final_idx, ninl, H)) return fail(Status::kDegenerate);
-      compute_weights(m.A, w_exact_);
+      // (A second adjustment restarts its landmarks at the triangulated points, so it gets the
+      // full bundle_iterations too: one linearisation from there cost accuracy at 20-80 m.)
+      if (!bundle_adjust(m, final_idx, ninl, cfg_.bundle_iterations, H)) return fail(Status::kDegenerate);
+      if (!close(m.A, A_weights)) {  // the weights move with the rotation only (see round 0)
+        compute_weights(m.A, w_exact_);
+        A_weights = m.A;
+      }
       std::uint32_t* other = (final_idx == sel_) ? sel2_ : sel_;
       const std::size_t n2 = inlier_list(m, w_exact_, other);
       bool same = n2 == ninl;
@@ -728,7 +786,8 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       if (n2 < cfg_.min_inliers) return fail(Status::kNoConsensus);
       final_idx = other;
       ninl = n2;
-      if (round == 1 && !bundle_adjust(m, final_idx, ninl, H)) return fail(Status::kDegenerate);
+      if (round == 1 && !bundle_adjust(m, final_idx, ninl, cfg_.bundle_iterations, H))
+        return fail(Status::kDegenerate);
     }
   }
   Mat6<S> Hinv;

@@ -40,7 +40,9 @@ struct EstimatorConfig {
   std::uint32_t min_inliers = 6;        //!< fewer inliers than this: kNoConsensus
   std::uint32_t refine_iterations = 10; //!< LM iterations of the fast refinement (<= cap::kMaxRefineIterations)
   Refinement refinement = Refinement::kBundle;  //!< fast method's final refinement
-  std::uint32_t bundle_iterations = 2;  //!< bundle-adjustment iterations (<= cap::kMaxRefineIterations)
+  /// bundle-adjustment Gauss-Newton steps, one linearisation each; stops earlier once a step is
+  /// below 0.1 sigma (<= cap::kMaxRefineIterations; 0: the normal matrix only, no step)
+  std::uint32_t bundle_iterations = 2;
   DeConfig<S> de;                       //!< paper method: DE of each sample
   std::uint32_t de_refine_generations = 60;  //!< paper method: DE generations on all inliers
   S de_box_rotation_rad = S(0.05);      //!< [rad] half-width of the DE box around the prior rotation
@@ -121,8 +123,9 @@ class MotionEstimator {
   System accumulate(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n) const;
   S cost_of(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n) const;
   bool gauss_newton(Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n, std::uint32_t iters,
-                    Mat6<double>* H_out);
-  bool bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, Mat6<double>& H_out);
+                    Mat6<double>* H_out, S tol_sigma2 = S(1e-4));
+  bool bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, std::uint32_t max_linearisations,
+                     Mat6<double>& H_out);
   bool hypothesis_fast(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out);
   bool hypothesis_paper(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out);
   bool de_fit(const std::uint32_t* idx, std::size_t n, const Model& centre, S box_scale, std::uint32_t generations,
@@ -151,8 +154,9 @@ class MotionEstimator {
   // Bundle-adjustment scratch: landmark estimates and the per-landmark Schur blocks.
   Vec3<S> ba_p_[cap::kMaxLandmarks];
   Mat3<S> ba_uinv_[cap::kMaxLandmarks];
-  Eigen::Matrix<S, 6, 3> ba_w_[cap::kMaxLandmarks];
+  Mat3<S> ba_atm_[cap::kMaxLandmarks];  //!< A^T D1^T D1: the landmark-motion coupling (Schur)
   Vec3<S> ba_gp_[cap::kMaxLandmarks];
+  Vec3<S> ba_q_[cap::kMaxLandmarks];    //!< A (P - r_c) at the linearisation point
   Mat3<S> cov0_[cap::kMaxLandmarks];
   Mat3<S> cov1_[cap::kMaxLandmarks];
   Mat3<S> w_prior_[cap::kMaxLandmarks];
