@@ -23,13 +23,16 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from stereonav.estimator_settings import NAMED_SETTINGS
+
 RANGES_M = (80.0, 40.0, 20.0, 10.0, 5.0)
 INLIER_RATIOS = (0.75, 0.5, 0.25)
 
 
 def _cell(args):
     """One (range, w, method) cell: errors and bounds over ``pairs`` pairs."""
-    range_m, w, method, pairs, seed = args
+    range_m, w, method, pairs, seed = args[:5]
+    overrides = args[5] if len(args) > 5 else None
     from scipy.spatial.transform import Rotation
 
     import stereonav.flight as f
@@ -47,6 +50,10 @@ def _cell(args):
     kw = dict(method=method, use_previous_as_prior=False, seed=seed)
     if method == "paper":  # the paper's n <= 5 with a DE budget that fits the per-frame bound
         kw.update(sample_size=3, de_population=20, de_generations=30, de_refine_generations=40)
+    elif method in NAMED_SETTINGS:  # a named setting of docs/results.md (e.g. "paper-4M")
+        kw.update(NAMED_SETTINGS[method])
+    if overrides:
+        kw.update(overrides)
     est = f.MotionEstimator(cam, f.EstimatorConfig(**kw))
     direction = np.array([80.0, 20.0, 5.0]) / np.linalg.norm([80.0, 20.0, 5.0])
     dt = float(preset["scenario"]["dt_s"])
@@ -77,6 +84,12 @@ def _cell(args):
     # The bound over the same (successful) pairs as the errors it is compared with.
     b_rot = float(np.sqrt(np.mean(a[ok, 2] ** 2)))
     b_rc = float(np.sqrt(np.mean(a[ok, 3] ** 2)))
+    if not ok.any():  # every pair failed (the paper method at close range): no statistics
+        nan = float("nan")
+        return {"range_m": range_m, "w": w, "method": method, "pairs": pairs, "failures": int((~ok).sum()),
+                "crb_rot_deg": nan, "crb_rc_m": nan, "rot_rms_ratio": nan, "rot_median_ratio": nan,
+                "rot_p90_ratio": nan, "rc_rms_ratio": nan, "rc_median_ratio": nan, "rot_rms_deg": nan,
+                "rc_rms_m": nan, "rot_max_deg": nan, "rc_max_m": nan, "mean_iterations": float(np.mean(a[:, 4]))}
     rms = lambda x: float(np.sqrt(np.mean(x ** 2)))  # noqa: E731
     return {"range_m": range_m, "w": w, "method": method, "pairs": pairs, "failures": int((~ok).sum()),
             "crb_rot_deg": float(np.degrees(b_rot)), "crb_rc_m": b_rc,
@@ -84,6 +97,8 @@ def _cell(args):
             "rot_p90_ratio": float(np.percentile(a[ok, 0], 90)) / b_rot,
             "rc_rms_ratio": rms(a[ok, 1]) / b_rc, "rc_median_ratio": float(np.median(a[ok, 1])) / b_rc,
             "rot_rms_deg": float(np.degrees(rms(a[ok, 0]))), "rc_rms_m": rms(a[ok, 1]),
+            "rot_max_deg": float(np.degrees(np.max(a[ok, 0]))) if ok.any() else float("nan"),
+            "rc_max_m": float(np.max(a[ok, 1])) if ok.any() else float("nan"),
             "mean_iterations": float(np.mean(a[:, 4]))}
 
 

@@ -144,3 +144,26 @@ def test_bad_inputs_are_statuses_or_clear_errors():
         f.EstimatorConfig(sample_size=2)
     with pytest.raises(ValueError, match="EstimatorConfig"):
         f.EstimatorConfig(de_population=1000, method="paper")
+
+
+def test_paper_within_budget_setting_keeps_the_papers_80m_accuracy():
+    """The named setting "paper-4M" (stereonav.estimator_settings; docs/results.md §1, §4): at 80 m,
+    the only range paper 000 gives figures for (§5: maximum errors 1.2 m and 0.2°), its r_c error
+    stays below the paper's 1.2 m maximum and its rotation RMS near the per-pair bound (the 0.2°
+    is below the bound of this camera, docs/results.md §6)."""
+    from stereonav.estimator_settings import NAMED_SETTINGS
+
+    est = f.MotionEstimator(CAM, f.EstimatorConfig(**NAMED_SETTINGS["paper-4M"], use_previous_as_prior=False))
+    errs, rc_errs, bounds = [], [], []
+    for fp in single_pairs(80.0, 0.75, 20, seed=5):
+        r = est.estimate(*rows(fp))
+        assert r.status == f.Status.OK
+        n = fp.count[0]
+        inl = fp.is_inlier[0, :n]
+        crb = frame_pair_crb(fp.p_t_C[0, :n][inl], fp.sigma[0], fp.r_c[0], RIG.focal_px, RIG.baseline_m, 0.1,
+                             cx=RIG.cx_px, cy=RIG.cy_px)
+        errs.append(rot_err(r.sigma, fp.sigma[0]))
+        rc_errs.append(np.linalg.norm(r.r_c - fp.r_c[0]))
+        bounds.append(crb.rot_rms_rad)
+    assert max(rc_errs) < 1.2
+    assert np.sqrt(np.mean(np.square(errs))) < 1.5 * np.sqrt(np.mean(np.square(bounds)))
