@@ -38,6 +38,7 @@ OTHER_CONSTANTS = {
     "kNumStages": "platform/stage_profile.hpp (stages of the profile)",
     "kStageCount": "app/stage_cycles.hpp (stages of a CYCLES packet)",
     "kMaxItemsPerCall": "io/space_packet.hpp (PacketFramer)",
+    "kMaxDampingTries": "src/estimation/motion_estimator.cpp (3 trial steps per bundle-adjustment linearisation)",
 }
 
 # Limits that are variables: (file relative to flight/, variable) -> (bound, where it is checked).
@@ -61,6 +62,8 @@ ARGUMENT_BOUNDS = {
     ("src/estimation/motion_estimator.cpp", "iters"): ("kMaxRefineIterations", "EstimatorConfig::validate"),
     ("src/estimation/motion_estimator.cpp", "cfg_.bundle_iterations"): ("kMaxRefineIterations + 1",
                                                                        "EstimatorConfig::validate"),
+    ("src/estimation/motion_estimator.cpp", "linearisations"): ("kMaxRefineIterations + 1",
+                                                                "<= cfg_.bundle_iterations (EstimatorConfig::validate)"),
     ("src/estimation/motion_estimator.cpp", "k_cap"): ("kMaxRansacIterations",
                                                        "k_cap <= max_iterations (EstimatorConfig::validate)"),
     ("src/estimation/motion_estimator.cpp", "rounds"): ("kRefineRounds = 3", "file constant"),
