@@ -75,6 +75,13 @@ void bind_app(py::module_& m) {
            "The stream ended: telemetry for what was left buffered (TRUNCATED, GARBAGE events).")
       .def_property_readonly("mode", [](const PyPipeline& s) { return static_cast<int>(s.p->mode()); })
       .def_property_readonly("configured", [](const PyPipeline& s) { return s.p->configured(); })
+      // FILTER mode (paper 002): the pipeline's RelativeNavFilter slot.
+      .def_property_readonly("filter_configured", [](const PyPipeline& s) { return s.p->filter_configured(); })
+      .def_property_readonly("filter_x",
+                             [](const PyPipeline& s) { return Eigen::Matrix<double, 6, 1>(s.p->filter().x()); },
+                             "the pipeline filter's state [rho_N (m), rho_dot_N (m/s)] (6,)")
+      .def_property_readonly("filter_P", [](const PyPipeline& s) { return Eigen::Matrix<double, 6, 6>(s.p->filter().P()); },
+                             "the pipeline filter's covariance (6, 6)")
       .def_property_readonly("counters",
                              [](const PyPipeline& s) {
                                const PipelineCounters& c = s.p->counters();
@@ -115,11 +122,14 @@ void bind_app(py::module_& m) {
     tc["FRAME"] = static_cast<int>(io::TcApid::kFrame);
     tc["MONO_CONFIGURE"] = static_cast<int>(io::TcApid::kMonoConfigure);
     tc["MONO_FRAME"] = static_cast<int>(io::TcApid::kMonoFrame);
+    tc["FILTER_CONFIGURE"] = static_cast<int>(io::TcApid::kFilterConfigure);
+    tc["FILTER_FRAME"] = static_cast<int>(io::TcApid::kFilterFrame);
     tm["ESTIMATE"] = static_cast<int>(io::TmApid::kEstimate);
     tm["EVENT"] = static_cast<int>(io::TmApid::kEvent);
     tm["CYCLES"] = static_cast<int>(io::TmApid::kCycles);
     tm["HOUSEKEEPING"] = static_cast<int>(io::TmApid::kHousekeeping);
     tm["MONO_ESTIMATE"] = static_cast<int>(io::TmApid::kMonoEstimate);
+    tm["FILTER_ESTIMATE"] = static_cast<int>(io::TmApid::kFilterEstimate);
     pl["CONFIGURE"] = io::kConfigurePayload;
     pl["FRAME_HEADER"] = io::kFrameHeaderPayload;
     pl["FRAME_ROW"] = io::kFrameRowBytes;
@@ -132,6 +142,9 @@ void bind_app(py::module_& m) {
     pl["MONO_FRAME_HEADER"] = io::kMonoFrameHeaderPayload;
     pl["MONO_ROW"] = io::kMonoRowBytes;
     pl["MONO_ESTIMATE"] = io::kMonoEstimatePayload;
+    pl["FILTER_CONFIGURE"] = io::kFilterConfigurePayload;
+    pl["FILTER_FRAME"] = io::kFilterFramePayload;
+    pl["FILTER_ESTIMATE"] = io::kFilterEstimatePayload;
     d["tc_apid"] = tc;
     d["tm_apid"] = tm;
     d["payload_bytes"] = pl;

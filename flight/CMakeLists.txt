@@ -11,6 +11,7 @@ set(STEREONAV_CORE_SOURCES
   src/io/space_packet.cpp
   src/app/pipeline.cpp
   src/app/pipeline_mono.cpp  # issue 9: the MONO_POSE slot
+  src/app/pipeline_filter.cpp  # issue 9: the FILTER slot (paper 002)
   src/estimation/mono_pose.cpp
   src/filter/relative_nav_filter.cpp
 )

@@ -1,5 +1,6 @@
 // Cortex-M7 link test of the flight pipeline (issue 9): the packet framer, the telecommand
-// dispatcher, the estimator + tracker slots and the telemetry encoders in a bare-metal image
+// dispatcher, the estimator + tracker, mono pose and relative-navigation filter slots and the
+// telemetry encoders in a bare-metal image
 // (float scalar, static storage, no clock: the CYCLES packet then reports clock source 0).
 // On a board, a UART driver would call receive() with the bytes it got and the writer would
 // queue the telemetry for transmission.
@@ -25,9 +26,13 @@ int main() {
   std::size_t n = 0;
   if (ok(io::encode_packet(io::kPacketTypeTc, 0x011, 0, nullptr, 0, g_tx, sizeof(g_tx), n))) g_pipeline.receive(g_tx, n);
   if (ok(io::encode_packet(io::kPacketTypeTc, 0x013, 0, nullptr, 0, g_tx, sizeof(g_tx), n))) g_pipeline.receive(g_tx, n);
+  // SET_MODE FILTER (the relative-navigation filter slot, paper 002), then the received bytes
+  // (a FILTER_CONFIGURE and FILTER_FRAMEs on a board).
+  const std::uint8_t filter_mode[1] = {static_cast<std::uint8_t>(io::Mode::kFilter)};
+  if (ok(io::encode_packet(io::kPacketTypeTc, 0x012, 0, filter_mode, 1, g_tx, sizeof(g_tx), n))) g_pipeline.receive(g_tx, n);
   std::uint8_t rx[32];
   for (std::size_t i = 0; i < sizeof(rx); ++i) rx[i] = g_rx[i];
   g_pipeline.receive(rx, sizeof(rx));
   g_pipeline.end_of_stream();
-  return g_tm_bytes > 0 ? 0 : 1;
+  return (g_tm_bytes > 0 && g_pipeline.mode() == io::Mode::kFilter) ? 0 : 1;
 }

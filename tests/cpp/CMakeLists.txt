@@ -23,6 +23,7 @@ add_executable(stereonav_tests
   test_packets.cpp   # issue 9: packet codec and framer
   test_pipeline.cpp  # issue 9: the stereonav-fsw pipeline
   test_pipeline_mono.cpp  # issue 9: the MONO_POSE mode of the pipeline
+  test_pipeline_filter.cpp  # issue 9: the FILTER mode of the pipeline
   test_mono_pose.cpp
   test_relative_nav_filter.cpp
 )

@@ -10,29 +10,14 @@
 
 #include "stereonav/app/pipeline.hpp"
 #include "stereonav/io/byte_order.hpp"
+#include "support/pipeline_stream.hpp"
 #include "support/synthetic_pairs.hpp"
 
 using namespace stereonav;
 using namespace stereonav::io;
+using namespace stereonav::test;
 
 namespace {
-
-using Bytes = std::vector<std::uint8_t>;
-
-struct Sink {
-  std::vector<Bytes> tm;
-  static void write(void* ctx, const std::uint8_t* b, std::size_t n) {
-    static_cast<Sink*>(ctx)->tm.emplace_back(b, b + n);
-  }
-};
-
-Bytes packet(std::uint16_t apid, std::uint16_t seq, const Bytes& payload) {
-  Bytes out(kAsmBytes + packet_bytes(payload.size()));
-  std::size_t n = 0;
-  EXPECT_EQ(encode_packet(kPacketTypeTc, apid, seq, payload.data(), payload.size(), out.data(), out.size(), n),
-            Status::kOk);
-  return out;
-}
 
 Bytes configure_payload(const StereoCamera<double>& cam, std::uint64_t seed, std::uint16_t hk_period = 0) {
   Bytes p(kConfigurePayload, 0);
@@ -78,9 +63,6 @@ Bytes frame_payload(std::uint32_t id, double t_s, const bench::PairData& d) {
   return p;
 }
 
-std::uint16_t apid_of(const Bytes& tm) { return static_cast<std::uint16_t>(get_u16(tm.data() + 4) & 0x7FF); }
-std::uint16_t event_code(const Bytes& tm) { return get_u16(tm.data() + 4 + 6); }
-const std::uint8_t* payload_of(const Bytes& tm) { return tm.data() + 4 + 6; }
 
 // The scenario: CONFIGURE then `frames` synthetic debris pairs; returns the stream.
 Bytes scenario(int frames, std::vector<std::unique_ptr<bench::PairData>>& pairs) {
@@ -93,13 +75,6 @@ Bytes scenario(int frames, std::vector<std::unique_ptr<bench::PairData>>& pairs)
     s.insert(s.end(), f.begin(), f.end());
   }
   return s;
-}
-
-Pipeline<double>& fresh(Sink& sink) {
-  static std::unique_ptr<Pipeline<double>> p;
-  p = std::make_unique<Pipeline<double>>();
-  p->attach(&Sink::write, &sink, nullptr);
-  return *p;
 }
 
 }  // namespace
@@ -182,8 +157,8 @@ TEST(Pipeline, BadPacketsAndCommandsAreAnsweredByEventsAndTheLinkKeepsWorking) {
   Bytes badcfg = configure_payload(bench::debris_camera(), 1);
   put_f64(badcfg.data() + 24, -0.3);                                       // negative baseline
   add(packet(0x010, 1, badcfg));                                           // CONFIG_REJECTED (camera)
-  add(packet(0x012, 0, Bytes{2}));                                         // MODE_UNAVAILABLE (filter)
-  add(packet(0x012, 1, Bytes{2}));                                         // MODE_UNAVAILABLE (filter, again)
+  add(packet(0x012, 0, Bytes{0}));                                         // BAD_PARAMETER (no mode 0)
+  add(packet(0x012, 1, Bytes{4}));                                         // BAD_PARAMETER (no mode 4)
   add(packet(0x012, 2, Bytes{9}));                                         // BAD_PARAMETER
   add(packet(0x012, 3, Bytes{1, 0}));                                      // BAD_LENGTH (2-byte SET_MODE)
   add(packet(0x055, 0, Bytes{1, 2, 3}));                                   // UNKNOWN_APID
@@ -200,7 +175,7 @@ TEST(Pipeline, BadPacketsAndCommandsAreAnsweredByEventsAndTheLinkKeepsWorking) {
   p.receive(s.data(), s.size());
   p.end_of_stream();
   const EventCode want[] = {EventCode::kNotConfigured, EventCode::kConfigured,    EventCode::kConfigRejected,
-                            EventCode::kModeUnavailable, EventCode::kModeUnavailable, EventCode::kBadParameter,
+                            EventCode::kBadParameter,    EventCode::kBadParameter,    EventCode::kBadParameter,
                             EventCode::kBadLength,       EventCode::kUnknownApid,     EventCode::kBadCrc,
                             EventCode::kGarbage};
   ASSERT_EQ(sink.tm.size(), 10u + 1u + 2u + 1u);

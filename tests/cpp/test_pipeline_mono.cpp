@@ -13,32 +13,15 @@
 #include "stereonav/app/pipeline.hpp"
 #include "stereonav/io/byte_order.hpp"
 #include "stereonav/math/krylov.hpp"
+#include "support/pipeline_stream.hpp"
 
 using namespace stereonav;
 using namespace stereonav::io;
+using namespace stereonav::test;
 
 namespace {
 
-using Bytes = std::vector<std::uint8_t>;
 constexpr std::size_t kN = 8;  // markers: the corners of a 3U cuboid
-
-struct Sink {
-  std::vector<Bytes> tm;
-  static void write(void* ctx, const std::uint8_t* b, std::size_t n) {
-    static_cast<Sink*>(ctx)->tm.emplace_back(b, b + n);
-  }
-};
-
-Bytes packet(std::uint16_t apid, std::uint16_t seq, const Bytes& payload) {
-  Bytes out(kAsmBytes + packet_bytes(payload.size()));
-  std::size_t n = 0;
-  EXPECT_EQ(encode_packet(kPacketTypeTc, apid, seq, payload.data(), payload.size(), out.data(), out.size(), n),
-            Status::kOk);
-  return out;
-}
-std::uint16_t apid_of(const Bytes& tm) { return static_cast<std::uint16_t>(get_u16(tm.data() + 4) & 0x7FF); }
-const std::uint8_t* payload_of(const Bytes& tm) { return tm.data() + 4 + 6; }
-std::uint16_t event_code(const Bytes& tm) { return get_u16(payload_of(tm)); }
 
 struct MonoSetup {
   MonoCamera<double> cam;
@@ -130,13 +113,6 @@ Bytes mono_frame_payload(std::uint32_t id, double t_s, const Vec2<double>* uv, c
     put_u8(r + 16, vis[i] ? 1 : 0);
   }
   return p;
-}
-
-Pipeline<double>& fresh(Sink& sink) {
-  static std::unique_ptr<Pipeline<double>> p;
-  p = std::make_unique<Pipeline<double>>();
-  p->attach(&Sink::write, &sink, nullptr);
-  return *p;
 }
 
 // The reference: estimate_separation's loop (bindings/bind_mono.cpp), written out.

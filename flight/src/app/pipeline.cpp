@@ -4,11 +4,13 @@
 // and docs/packets.md.
 #include "stereonav/app/pipeline.hpp"
 
+#include "payload_codec.hpp"
 #include "stereonav/io/byte_order.hpp"
 
 namespace stereonav {
 
 using namespace io;
+using namespace io::codec;
 
 namespace {
 constexpr std::size_t tm_index(TmApid a) { return static_cast<std::size_t>(static_cast<std::uint16_t>(a) - 0x100u); }
@@ -23,8 +25,10 @@ std::size_t tc_slot(std::uint16_t apid) {
     case TcApid::kFrame: return 4;
     case TcApid::kMonoConfigure: return 5;
     case TcApid::kMonoFrame: return 6;
+    case TcApid::kFilterConfigure: return 7;
+    case TcApid::kFilterFrame: return 8;
   }
-  return 7;
+  return 9;
 }
 
 /// Expected payload length of a known telecommand (FRAME: from its landmark count).
@@ -41,21 +45,12 @@ bool payload_length_ok(std::uint16_t apid, const std::uint8_t* p, std::size_t n)
              n == kMonoConfigureHeaderPayload + kMonoMarkerBytes * get_u16(p + 228);
     case TcApid::kMonoFrame:
       return n >= kMonoFrameHeaderPayload && n == kMonoFrameHeaderPayload + kMonoRowBytes * get_u16(p + 12);
+    case TcApid::kFilterConfigure: return n == kFilterConfigurePayload;
+    case TcApid::kFilterFrame: return n == kFilterFramePayload;
   }
   return false;
 }
 
-template <typename S>
-void put_vec3(std::uint8_t* p, const Vec3<S>& v) {
-  for (int i = 0; i < 3; ++i) put_f64(p + 8 * i, static_cast<double>(v(i)));
-}
-/// Upper triangle of a symmetric N x N matrix, row by row: N (N + 1) / 2 f64.
-template <typename M>
-void put_upper(std::uint8_t* p, const M& m) {
-  std::size_t k = 0;
-  for (int i = 0; i < m.rows(); ++i)
-    for (int j = i; j < m.cols(); ++j) put_f64(p + 8 * k++, static_cast<double>(m(i, j)));
-}
 }  // namespace
 
 template <typename S>
@@ -168,6 +163,8 @@ void Pipeline<S>::dispatch(const PrimaryHeader& h, const std::uint8_t* p, std::s
     case TcApid::kFrame: run_frame(h, p, n, t0); return;
     case TcApid::kMonoConfigure: tc_mono_configure(h, p); return;
     case TcApid::kMonoFrame: run_mono_frame(h, p, n, t0); return;
+    case TcApid::kFilterConfigure: tc_filter_configure(h, p); return;
+    case TcApid::kFilterFrame: run_filter_frame(h, p, t0); return;
   }
 }
 
@@ -233,6 +230,7 @@ void Pipeline<S>::tc_reset(const PrimaryHeader& h) {
     tracker_.reset();
   }
   reset_mono_chain();
+  reset_filter();
   last_estimate_status_ = last_tracker_status_ = Status::kNotInitialised;
   emit_event(EventCode::kResetDone, Severity::kInfo, Status::kOk, h.apid, h.seq_count, 0);
 }
@@ -249,8 +247,9 @@ void Pipeline<S>::tc_set_mode(const PrimaryHeader& h, const std::uint8_t* p) {
       mode_ = Mode::kMonoPose;
       emit_event(EventCode::kModeChanged, Severity::kInfo, Status::kOk, h.apid, h.seq_count, m);
       return;
-    case static_cast<std::uint8_t>(Mode::kFilter):    // reserved until RelativeNavFilter lands
-      emit_event(EventCode::kModeUnavailable, Severity::kWarning, Status::kInvalidArgument, h.apid, h.seq_count, m);
+    case static_cast<std::uint8_t>(Mode::kFilter):  // frames: FILTER_FRAME (pipeline_filter.cpp)
+      mode_ = Mode::kFilter;
+      emit_event(EventCode::kModeChanged, Severity::kInfo, Status::kOk, h.apid, h.seq_count, m);
       return;
     default:
       emit_event(EventCode::kBadParameter, Severity::kError, Status::kInvalidArgument, h.apid, h.seq_count, m);
@@ -259,32 +258,45 @@ void Pipeline<S>::tc_set_mode(const PrimaryHeader& h, const std::uint8_t* p) {
 }
 
 template <typename S>
+bool Pipeline<S>::frame_admissible(const PrimaryHeader& h, Mode want, bool slot_configured, std::uint32_t count) {
+  if (mode_ != want) {  // a frame packet of another mode: that mode's frame packet expected
+    emit_event(EventCode::kModeMismatch, Severity::kWarning, Status::kInvalidArgument, h.apid, h.seq_count,
+               static_cast<std::uint32_t>(mode_));
+    return false;
+  }
+  if (!slot_configured) {
+    emit_event(EventCode::kNotConfigured, Severity::kWarning, Status::kNotInitialised, h.apid, h.seq_count, count);
+    return false;
+  }
+  return true;
+}
+
+// The common tail of every frame: stage cycles (decode t0-t1, estimate t1-t2, track t2-t3,
+// encode t3-now, frame t0-now) and the estimate packet out.
+template <typename S>
+void Pipeline<S>::end_frame(bool encoded, std::uint64_t t0, std::uint64_t t1, std::uint64_t t2, std::uint64_t t3) {
+  const std::uint64_t t4 = cycles_.now();
+  cycles_.add(Stage::kDecode, t0, t1);
+  cycles_.add(Stage::kEstimate, t1, t2);
+  cycles_.add(Stage::kTrack, t2, t3);
+  cycles_.add(Stage::kEncode, t3, t4);
+  cycles_.add(Stage::kFrame, t0, t4);
+  if (encoded) write_tx();
+}
+
+template <typename S>
 void Pipeline<S>::run_frame(const PrimaryHeader& h, const std::uint8_t* p, std::size_t n, std::uint64_t t0) {
   ++counters_.frames_received;
   const std::size_t count = (n - kFrameHeaderPayload) / kFrameRowBytes;
-  if (mode_ == Mode::kMonoPose) {  // a stereo frame in mono mode: MONO_FRAME expected
-    emit_event(EventCode::kModeMismatch, Severity::kWarning, Status::kInvalidArgument, h.apid, h.seq_count,
-               static_cast<std::uint32_t>(mode_));
-  } else if (!configured_) {
-    emit_event(EventCode::kNotConfigured, Severity::kWarning, Status::kNotInitialised, h.apid, h.seq_count,
-               static_cast<std::uint32_t>(count));
-  } else if (count > cap::kMaxLandmarks) {
-    emit_event(EventCode::kFrameRejected, Severity::kError, Status::kCapacityExceeded, h.apid, h.seq_count,
-               static_cast<std::uint32_t>(count));
-  } else {
-    switch (mode_) {
-      case Mode::kStereoMotion: run_stereo_motion(p, count, t0); break;
-      case Mode::kFilter:
-      case Mode::kMonoPose:  // handled above; kept so that every mode has a case
-        emit_event(EventCode::kModeUnavailable, Severity::kWarning, Status::kInvalidArgument, h.apid, h.seq_count,
-                   static_cast<std::uint32_t>(mode_));
-        break;
+  if (frame_admissible(h, Mode::kStereoMotion, configured_, static_cast<std::uint32_t>(count))) {
+    if (count > cap::kMaxLandmarks) {
+      emit_event(EventCode::kFrameRejected, Severity::kError, Status::kCapacityExceeded, h.apid, h.seq_count,
+                 static_cast<std::uint32_t>(count));
+    } else {
+      run_stereo_motion(p, count, t0);
     }
   }
-  if (hk_period_frames_ > 0 && counters_.frames_received % hk_period_frames_ == 0) {
-    emit_housekeeping();
-    emit_cycles();
-  }
+  periodic_housekeeping();
 }
 
 // The stereo-motion path: rows -> MotionEstimator (prior = the tracker's constant-rate
@@ -314,9 +326,7 @@ void Pipeline<S>::run_stereo_motion(const std::uint8_t* p, std::size_t count, st
   const bool good = ok(se);
   const TrackerState<S>& T = tracker_.state();
   std::uint8_t* b = payload_;
-  put_u32(b + 0, frame_id);
-  put_f64(b + 4, t_s);
-  put_u8(b + 12, static_cast<std::uint8_t>(mode_));
+  put_estimate_head(b, frame_id, t_s, mode_);
   put_u8(b + 13, static_cast<std::uint8_t>(se));
   put_u8(b + 14, static_cast<std::uint8_t>(st));
   put_u8(b + 15, static_cast<std::uint8_t>((T.rate_initialised ? 1u : 0u) | (T.centroid_initialised ? 2u : 0u) |
@@ -325,24 +335,26 @@ void Pipeline<S>::run_stereo_motion(const std::uint8_t* p, std::size_t count, st
   put_u32(b + 20, good ? result_.num_inliers : 0u);
   put_u32(b + 24, result_.iterations);
   put_f64(b + 28, good ? static_cast<double>(result_.rms_residual_px) : 0.0);
-  put_vec3(b + 36, good ? result_.sigma : Vec3<S>::Zero().eval());
-  put_vec3(b + 60, good ? result_.r_c : Vec3<S>::Zero().eval());
+  put_dense(b + 36, good ? result_.sigma : Vec3<S>::Zero().eval());
+  put_dense(b + 60, good ? result_.r_c : Vec3<S>::Zero().eval());
   put_upper(b + 84, good ? result_.covariance : Mat6<S>::Zero().eval());
-  put_vec3(b + 252, T.omega_TC_C);
+  put_dense(b + 252, T.omega_TC_C);
   put_upper(b + 276, T.omega_cov);
-  put_vec3(b + 324, T.sigma_acc);
-  put_vec3(b + 348, T.r_centroid_C);
-  put_vec3(b + 372, T.v_centroid_C);
+  put_dense(b + 324, T.sigma_acc);
+  put_dense(b + 348, T.r_centroid_C);
+  put_dense(b + 372, T.v_centroid_C);
   put_upper(b + 396, T.centroid_cov);
   put_f64(b + 564, static_cast<double>(T.confidence));
-  const bool encoded = encode_tm(TmApid::kEstimate, payload_, kEstimatePayload);
-  const std::uint64_t t4 = cycles_.now();
-  cycles_.add(Stage::kDecode, t0, t1);
-  cycles_.add(Stage::kEstimate, t1, t2);
-  cycles_.add(Stage::kTrack, t2, t3);
-  cycles_.add(Stage::kEncode, t3, t4);
-  cycles_.add(Stage::kFrame, t0, t4);
-  if (encoded) write_tx();
+  end_frame(encode_tm(TmApid::kEstimate, payload_, kEstimatePayload), t0, t1, t2, t3);
+}
+
+// CONFIGURE's housekeeping period: HOUSEKEEPING and CYCLES after every hk_period_frames-th frame.
+template <typename S>
+void Pipeline<S>::periodic_housekeeping() {
+  if (hk_period_frames_ > 0 && counters_.frames_received % hk_period_frames_ == 0) {
+    emit_housekeeping();
+    emit_cycles();
+  }
 }
 
 template <typename S>

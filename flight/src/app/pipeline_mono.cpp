@@ -3,6 +3,7 @@
 // by the rigid-body dynamics (eqs 1-2, mono_predict) as its prior, exactly as the binding's
 // whole-separation runner stereonav.flight.estimate_separation chains it, so that the two give
 // bit-identical estimates. Layouts: packet_defs.hpp and docs/packets.md.
+#include "payload_codec.hpp"
 #include "stereonav/app/pipeline.hpp"
 #include "stereonav/io/byte_order.hpp"
 #include "stereonav/math/krylov.hpp"
@@ -10,17 +11,8 @@
 namespace stereonav {
 
 using namespace io;
+using namespace io::codec;
 
-namespace {
-template <typename S>
-Vec3<S> get_vec3(const std::uint8_t* p) {
-  return Vec3<S>(static_cast<S>(get_f64(p)), static_cast<S>(get_f64(p + 8)), static_cast<S>(get_f64(p + 16)));
-}
-template <typename S>
-void put_v3(std::uint8_t* p, const Vec3<S>& v) {
-  for (int i = 0; i < 3; ++i) put_f64(p + 8 * i, static_cast<double>(v(i)));
-}
-}  // namespace
 
 // MONO_CONFIGURE (docs/packets.md): every field is checked before anything is applied, so a
 // refused configuration leaves the running one (and its prior chain) untouched. detail of
@@ -137,16 +129,7 @@ template <typename S>
 void Pipeline<S>::run_mono_frame(const PrimaryHeader& h, const std::uint8_t* p, std::size_t n, std::uint64_t t0) {
   ++counters_.frames_received;
   const std::size_t count = (n - kMonoFrameHeaderPayload) / kMonoRowBytes;
-  if (mode_ != Mode::kMonoPose) {
-    emit_event(EventCode::kModeMismatch, Severity::kWarning, Status::kInvalidArgument, h.apid, h.seq_count,
-               static_cast<std::uint32_t>(mode_));
-    return;
-  }
-  if (!mono_configured_) {
-    emit_event(EventCode::kNotConfigured, Severity::kWarning, Status::kNotInitialised, h.apid, h.seq_count,
-               static_cast<std::uint32_t>(count));
-    return;
-  }
+  if (!frame_admissible(h, Mode::kMonoPose, mono_configured_, static_cast<std::uint32_t>(count))) return;
   if (count != mono_n_) {  // one row per configured marker, in configuration order
     emit_event(EventCode::kFrameRejected, Severity::kError, Status::kInvalidArgument, h.apid, h.seq_count,
                static_cast<std::uint32_t>(count));
@@ -192,9 +175,7 @@ void Pipeline<S>::run_mono_frame(const PrimaryHeader& h, const std::uint8_t* p, 
   // MONO_ESTIMATE payload (docs/packets.md): pose fields are zero when the estimate failed.
   std::uint8_t* b = payload_;
   const Vec3<S> zero = Vec3<S>::Zero();
-  put_u32(b + 0, frame_id);
-  put_f64(b + 4, t_s);
-  put_u8(b + 12, static_cast<std::uint8_t>(mode_));
+  put_estimate_head(b, frame_id, t_s, mode_);
   put_u8(b + 13, static_cast<std::uint8_t>(R.status));
   put_u8(b + 14, static_cast<std::uint8_t>((R.used_prior ? 1u : 0u) | (good && R.eq6_ok ? 2u : 0u) |
                                            (predicted ? 4u : 0u) | (mono_have_prior_ ? 8u : 0u)));
@@ -203,29 +184,19 @@ void Pipeline<S>::run_mono_frame(const PrimaryHeader& h, const std::uint8_t* p, 
   put_u32(b + 20, R.evaluations);
   put_u32(b + 24, good ? R.markers_used : 0u);
   put_u32(b + 28, good ? R.refine_iterations : 0u);
-  put_v3(b + 32, good ? R.krylov_rad : zero);
+  put_dense(b + 32, good ? R.krylov_rad : zero);
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)
       put_f64(b + 56 + 8 * (3 * i + j), good ? static_cast<double>(R.dcm_TC(i, j)) : 0.0);
-  put_v3(b + 128, good ? R.r_TC_C : zero);
-  put_v3(b + 152, good ? R.r_TC_C_eq6 : zero);
-  put_v3(b + 176, good ? R.r_TC_C_ls : zero);
+  put_dense(b + 128, good ? R.r_TC_C : zero);
+  put_dense(b + 152, good ? R.r_TC_C_eq6 : zero);
+  put_dense(b + 176, good ? R.r_TC_C_ls : zero);
   put_f64(b + 200, good ? static_cast<double>(R.cost_px) : 0.0);
   put_f64(b + 208, good ? static_cast<double>(R.cost_de_px) : 0.0);
   put_f64(b + 216, good ? static_cast<double>(R.rms_px) : 0.0);
-  put_v3(b + 224, mono_have_prior_ ? mono_prior_rad_ : zero);
-  const bool encoded = encode_tm(TmApid::kMonoEstimate, payload_, kMonoEstimatePayload);
-  const std::uint64_t t4 = cycles_.now();
-  cycles_.add(Stage::kDecode, t0, t1);
-  cycles_.add(Stage::kEstimate, t1, t2);
-  cycles_.add(Stage::kTrack, t2, t3);
-  cycles_.add(Stage::kEncode, t3, t4);
-  cycles_.add(Stage::kFrame, t0, t4);
-  if (encoded) write_tx();
-  if (hk_period_frames_ > 0 && counters_.frames_received % hk_period_frames_ == 0) {
-    emit_housekeeping();
-    emit_cycles();
-  }
+  put_dense(b + 224, mono_have_prior_ ? mono_prior_rad_ : zero);
+  end_frame(encode_tm(TmApid::kMonoEstimate, payload_, kMonoEstimatePayload), t0, t1, t2, t3);
+  periodic_housekeeping();
 }
 
 // The members defined here, for the two scalar types of pipeline.cpp's `template class`.

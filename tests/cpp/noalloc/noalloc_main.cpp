@@ -200,6 +200,49 @@ static std::size_t mono_frame_payload(std::uint32_t id, double t_s) {
   return io::kMonoFrameHeaderPayload + io::kMonoRowBytes * 8;
 }
 
+// The pipeline in FILTER mode (float, as on the target): SET_MODE, FILTER_CONFIGURE (the
+// start_nav geometry), FILTER_FRAMEs, a refused frame and a RESET now and then.
+static Pipeline<float> g_filter_pipeline;
+static void send_filter_tc(std::uint16_t apid, std::uint16_t seq, std::size_t n) {
+  std::size_t w = 0;
+  if (ok(io::encode_packet(io::kPacketTypeTc, apid, seq, g_payload, n, g_packet, sizeof(g_packet), w)))
+    g_filter_pipeline.receive(g_packet, w);
+}
+static std::size_t filter_configure_payload() {
+  std::uint8_t* b = g_payload;
+  for (std::size_t i = 0; i < io::kFilterConfigurePayload; ++i) b[i] = 0;
+  const double head[13] = {16891.9, 1023.5, 1023.5, 1.0, 0.5, 0.5, 1e-10, 3.986004418e14, 10.0,
+                           13.82,   10.83,  16.27,  0.1};
+  for (int i = 0; i < 13; ++i) io::put_f64(b + 8 * i, head[i]);
+  io::put_u32(b + 128, 5);
+  const double x0[6] = {100.0, 2.0, -1.0, 0.0, 0.0, 0.0};
+  for (int i = 0; i < 6; ++i) io::put_f64(b + 136 + 8 * i, x0[i]);
+  int k = 0;
+  for (int i = 0; i < 6; ++i)
+    for (int j = i; j < 6; ++j) io::put_f64(b + 184 + 8 * k++, i == j ? 1.0 : 0.0);
+  const double rc[3] = {1.2e7, -1.4e7, 7e6}, vc[3] = {2500.0, 2800.0, 1400.0};
+  for (int i = 0; i < 3; ++i) {
+    io::put_f64(b + 352 + 8 * i, rc[i]);
+    io::put_f64(b + 376 + 8 * i, vc[i]);
+    io::put_f64(b + 400 + 8 * (3 * i + i), 1.0);
+  }
+  return io::kFilterConfigurePayload;
+}
+static std::size_t filter_frame_payload(int k, double t_s, Prng& rng) {
+  std::uint8_t* b = g_payload;
+  for (std::size_t i = 0; i < io::kFilterFramePayload; ++i) b[i] = 0;
+  const double fpx = 16891.9, x = 100.0, y = 2.0 + 0.001 * k, z = -1.0;
+  const double uL = 1023.5 + fpx * y / x + 0.5 * rng.normal<double>(), vL = 1023.5 + fpx * z / x + 0.5 * rng.normal<double>();
+  io::put_u32(b, static_cast<std::uint32_t>(k));
+  io::put_f64(b + 4, t_s);
+  io::put_u8(b + 12, 3);
+  io::put_f64(b + 16, uL);
+  io::put_f64(b + 24, vL);
+  io::put_f64(b + 32, uL - fpx / x + 0.5 * rng.normal<double>());
+  io::put_f64(b + 40, vL);
+  return io::kFilterFramePayload;
+}
+
 int main() {
   // Initialisation (allowed to allocate, though nothing here does).
   EstimatorConfig<double> cfg;
@@ -240,6 +283,7 @@ int main() {
   g_paper.set_profile(&g_profile);
   g_pipeline.attach(&count_tm, nullptr, nullptr);
   g_mono_pipeline.attach(&count_tm, nullptr, nullptr);
+  g_filter_pipeline.attach(&count_tm, nullptr, nullptr);
   {
     const StereoCamera<double> c = bench::debris_camera();
     std::uint8_t* b = g_payload;
@@ -285,6 +329,19 @@ int main() {
   int good = 0, nav_good = 0;
   for (int k = 0; k < frames; ++k) {
     nav_good += nav_step(g_nav, k, rng) + nav_step(g_nav_f, k, rng);
+    // Every 10th frame also through the pipeline in FILTER mode (configured at k = 0, a frame with
+    // a non-finite time every 100 frames, a RESET at k = 1000).
+    if (k == 0) {
+      g_payload[0] = static_cast<std::uint8_t>(io::Mode::kFilter);
+      send_filter_tc(0x012, 0, 1);
+      send_filter_tc(0x015, 0, filter_configure_payload());
+    }
+    if (k == 1000) send_filter_tc(0x011, 0, 0);
+    if (k % 10 == 0) {
+      const std::uint16_t seq = static_cast<std::uint16_t>(k / 10 + k / 100);
+      send_filter_tc(0x022, seq, filter_frame_payload(k, 1.0 * k, rng));
+      if (k % 100 == 50) send_filter_tc(0x022, static_cast<std::uint16_t>(seq + 1), filter_frame_payload(k, std::numeric_limits<double>::quiet_NaN(), rng));
+    }
     const double range = 80.0 - 75.0 * k / frames;  // the approach, 80 m -> 5 m
     const double w = (k % 3 == 0) ? 0.25 : ((k % 3 == 1) ? 0.5 : 0.75);
     bench::make_pair(rng, range, 60, w, g_pair);
@@ -340,6 +397,7 @@ int main() {
   }
   g_pipeline.end_of_stream();
   g_mono_pipeline.end_of_stream();
+  g_filter_pipeline.end_of_stream();
   g_counting = false;
   Eigen::internal::set_is_malloc_allowed(true);
   const long n = g_allocs.load();
@@ -355,8 +413,13 @@ int main() {
   std::printf("noalloc: mono pipeline %u frames (%u ok)\n", mc.frames_received, mc.frames_ok);
   const bool mono_pipeline_ok = mc.frames_received == static_cast<std::uint32_t>(frames / 100) &&
                                 mc.frames_ok >= mc.frames_received * 9 / 10 && mc.packets_rejected == 0;
+  const PipelineCounters& fc = g_filter_pipeline.counters();
+  std::printf("noalloc: filter pipeline %u frames (%u ok)\n", fc.frames_received, fc.frames_ok);
+  const bool filter_pipeline_ok = fc.frames_received == static_cast<std::uint32_t>(frames / 10 + frames / 100) &&
+                                  fc.frames_ok >= static_cast<std::uint32_t>(frames / 10) * 9 / 10 &&
+                                  g_filter_pipeline.filter_configured();
   return (n == 0 && good > frames * 9 / 10 && pipeline_ok && mono_good == frames / 10 && mono_pipeline_ok &&
-          nav_good > 2 * frames * 9 / 10)
+          nav_good > 2 * frames * 9 / 10 && filter_pipeline_ok)
              ? 0
              : 1;
 }

@@ -7,9 +7,11 @@
 //
 // Components are member slots selected by the mode telecommand:
 //   Mode::kStereoMotion  estimator_ + tracker_ (paper 000)                 implemented
-//   Mode::kFilter        RelativeNavFilter (paper 002), flight/filter/     reserved: kModeUnavailable
+//   Mode::kFilter        RelativeNavFilter (paper 002), flight/filter/     implemented (pipeline_filter.cpp)
 //   Mode::kMonoPose      mono_ + the rigid-body prior (paper 001)        implemented (pipeline_mono.cpp)
-// Adding one: a member here, a case in Pipeline::run_frame and in Pipeline::tc_set_mode.
+// Each mode has its own configure and frame telecommands (docs/packets.md). Adding one: members
+// here, its APIDs in packet_defs.hpp, cases in dispatch / tc_set_mode / tc_reset, and its frame
+// handler built on frame_admissible and end_frame (the checks and the tail every frame shares).
 #pragma once
 
 #include <cstddef>
@@ -23,6 +25,7 @@
 #include "stereonav/estimation/motion_estimator.hpp"
 #include "stereonav/estimation/motion_tracker.hpp"
 #include "stereonav/estimation/mono_pose.hpp"
+#include "stereonav/filter/relative_nav_filter.hpp"
 #include "stereonav/geometry/stereo_camera.hpp"
 #include "stereonav/io/packet_defs.hpp"
 #include "stereonav/io/space_packet.hpp"
@@ -72,6 +75,8 @@ class Pipeline {
   const EstimateResult<S>& last_result() const { return result_; }
   bool mono_configured() const { return mono_configured_; }
   const MonoPoseResult<S>& last_mono_result() const { return mono_result_; }
+  bool filter_configured() const { return filter_configured_; }
+  const RelativeNavFilter<S>& filter() const { return filter_; }
 
  private:
   void drain(bool end_of_stream);
@@ -87,6 +92,15 @@ class Pipeline {
   void tc_mono_configure(const io::PrimaryHeader& h, const std::uint8_t* p);
   void run_mono_frame(const io::PrimaryHeader& h, const std::uint8_t* p, std::size_t n, std::uint64_t t0);
   void reset_mono_chain();
+  // Relative-navigation filter slot (paper 002), pipeline_filter.cpp.
+  void tc_filter_configure(const io::PrimaryHeader& h, const std::uint8_t* p);
+  void run_filter_frame(const io::PrimaryHeader& h, const std::uint8_t* p, std::uint64_t t0);
+  void reset_filter();
+  /// The FRAME_REJECTED / NOT_CONFIGURED / MODE_MISMATCH checks every frame packet shares: false
+  /// (and the event emitted) when the frame of mode `want` cannot run now.
+  bool frame_admissible(const io::PrimaryHeader& h, io::Mode want, bool slot_configured, std::uint32_t count);
+  void end_frame(bool encoded, std::uint64_t t0, std::uint64_t t1, std::uint64_t t2, std::uint64_t t3);
+  void periodic_housekeeping();
   void emit_housekeeping();
   void emit_cycles();
   void emit_event(io::EventCode code, io::Severity sev, Status status, std::uint16_t apid, std::uint16_t seq,
@@ -136,11 +150,31 @@ class Pipeline {
   Vec2<S> mono_uv_[cap::kMaxMarkers];     //!< [px] pixels of the current MONO_FRAME
   bool mono_vis_[cap::kMaxMarkers] = {};
 
+  // Relative-navigation filter slot (FILTER_CONFIGURE, FILTER_FRAME): the filter, its
+  // configuration and initial conditions (kept for RESET, which re-initialises it), a scratch
+  // filter that checks a FILTER_CONFIGURE before it replaces the running one, and the time of the
+  // last frame (the next frame predicts over the difference).
+  RelativeNavFilter<S> filter_;
+  RelativeNavFilter<S> filter_rx_;
+  RelativeNavConfig<S> filter_cfg_;
+  /// What RelativeNavFilter::initialise takes, as FILTER_CONFIGURE sent it.
+  struct FilterInit {
+    Vec6<S> x0 = Vec6<S>::Zero();          //!< [m, m/s] initial [rho_N, rho_dot_N]
+    Mat6<S> P0 = Mat6<S>::Identity();      //!< [m^2, m^2/s, m^2/s^2] initial covariance
+    Vec3<S> r_chief_N = Vec3<S>::Zero();   //!< [m] chief ECI position at the first frame
+    Vec3<S> v_chief_N = Vec3<S>::Zero();   //!< [m/s] chief ECI velocity at the first frame
+    Mat3<S> dcm_CN = Mat3<S>::Identity();  //!< camera attitude
+  };
+  FilterInit filter_init_;
+  bool filter_configured_ = false;
+  bool filter_have_time_ = false;
+  double filter_last_t_s_ = 0.0;              //!< [s] time of the last processed FILTER_FRAME
+
   // Link state.
   io::PacketFramer framer_;
   PipelineCounters counters_;
-  std::uint16_t tm_seq_[5] = {0, 0, 0, 0, 0};  //!< next sequence count per TM APID
-  static constexpr std::size_t kTcSlots = 7;
+  std::uint16_t tm_seq_[6] = {0, 0, 0, 0, 0, 0};  //!< next sequence count per TM APID
+  static constexpr std::size_t kTcSlots = 9;
   std::uint16_t tc_seq_[kTcSlots] = {};
   bool tc_seen_[kTcSlots] = {};
 

@@ -28,6 +28,9 @@ enum class TcApid : std::uint16_t {
   // Monocular pose (paper 001, issue 9 MONO_POSE mode).
   kMonoConfigure = 0x014,  //!< mono camera, marker points, DE settings, rigid-body prior
   kMonoFrame = 0x021,      //!< mono measurement frame: per-marker pixels and visibility
+  // Relative-navigation filter (paper 002, issue 9 FILTER mode).
+  kFilterConfigure = 0x015,  //!< filter camera, noise, gates, initial state/covariance, chief state, attitude
+  kFilterFrame = 0x022,      //!< filter measurement frame: the target's left and right pixel, timestamped
 };
 
 /// Telemetry APIDs (packet type 0, fsw -> ground).
@@ -37,13 +40,13 @@ enum class TmApid : std::uint16_t {
   kCycles = 0x102,        //!< per-stage cycle counts (min / mean / max)
   kHousekeeping = 0x103,  //!< counters and mode
   kMonoEstimate = 0x104,  //!< monocular pose of one MONO_FRAME (paper 001)
+  kFilterEstimate = 0x105,  //!< relative-navigation filter state of one FILTER_FRAME (paper 002)
 };
 
-/// The pipeline's modes. kStereoMotion and kMonoPose are implemented; kFilter is reserved in the
-/// packet format and answered with EventCode::kModeUnavailable.
+/// The pipeline's modes (all three implemented).
 enum class Mode : std::uint8_t {
   kStereoMotion = 1,  //!< MotionEstimator + MotionTracker (paper 000)
-  kFilter = 2,        //!< reserved: RelativeNavFilter (paper 002)
+  kFilter = 2,        //!< RelativeNavFilter (paper 002), pipeline_filter.cpp
   kMonoPose = 3,      //!< MonoPoseEstimator + rigid-body prior (paper 001)
 };
 
@@ -66,10 +69,10 @@ enum class EventCode : std::uint16_t {
   kUnknownApid = 13,     //!< CRC valid but no such telecommand APID
   kTruncated = 14,       //!< stream ended inside a packet; detail = bytes received of the packet
   kBadHeader = 15,       //!< version, type, secondary-header flag or sequence flags not as required; detail = first 2 header bytes
-  kModeMismatch = 16,    //!< FRAME in mono mode or MONO_FRAME outside it; detail = current mode
+  kModeMismatch = 16,    //!< a frame packet of another mode than the current one; detail = current mode
 };
 
-constexpr std::uint16_t kPacketFormatVersion = 2;  //!< BOOT event detail; bump on any layout change
+constexpr std::uint16_t kPacketFormatVersion = 3;  //!< BOOT event detail; bump on any layout change
 constexpr std::uint16_t kNoApid = 0x7FF;           //!< "no packet" in an event's apid field (the idle APID)
 constexpr std::uint16_t kNoSeq = 0xFFFF;           //!< "no packet" in an event's sequence field
 
@@ -91,6 +94,10 @@ constexpr std::size_t kMonoMarkerBytes = 24;              //!< 3 x f64: marker p
 constexpr std::size_t kMonoFrameHeaderPayload = 16;       //!< fixed part, then kMonoRowBytes per marker
 constexpr std::size_t kMonoRowBytes = 17;                 //!< u, v [px] (f64), visible (u8)
 constexpr std::size_t kMonoEstimatePayload = 248;
+// Relative-navigation filter (docs/packets.md, "FILTER_CONFIGURE", "FILTER_FRAME", "FILTER_ESTIMATE").
+constexpr std::size_t kFilterConfigurePayload = 472;
+constexpr std::size_t kFilterFramePayload = 48;
+constexpr std::size_t kFilterEstimatePayload = 320;
 
 /// Total packet length [bytes] (header, payload, CRC) of a payload of n bytes.
 constexpr std::size_t packet_bytes(std::size_t payload) { return kHeaderBytes + payload + kCrcBytes; }
@@ -101,6 +108,8 @@ static_assert(packet_bytes(kEstimatePayload) <= cap::kMaxPacketBytes, "ESTIMATE 
 static_assert(packet_bytes(kMonoConfigureHeaderPayload + kMonoMarkerBytes * cap::kMaxMarkers) <= cap::kMaxPacketBytes,
               "a MONO_CONFIGURE of kMaxMarkers markers must fit");
 static_assert(kMonoEstimatePayload <= kEstimatePayload, "MONO_ESTIMATE is encoded in the ESTIMATE buffers");
+static_assert(kFilterEstimatePayload <= kEstimatePayload, "FILTER_ESTIMATE is encoded in the ESTIMATE buffers");
+static_assert(packet_bytes(kFilterConfigurePayload) <= cap::kMaxPacketBytes, "FILTER_CONFIGURE must fit");
 
 }  // namespace io
 }  // namespace stereonav
