@@ -99,8 +99,13 @@ def _cmd_hil(args: argparse.Namespace) -> int:
         return 2
     print(f"stereonav hil: {s['target']} ({s['link']}): {s['estimates']} estimates of {s['pairs_sent']} pairs, "
           f"events {s['events']}, exit code {s['exit_code']}, {s['wall_s']:.2f} s")
-    print(f"  rotation error median {s['rot_err_deg'].get('median', float('nan')):.4f} deg, r_c error median "
-          f"{s['rc_err_m'].get('median', float('nan')):.4f} m; estimates sha256 {s['estimates_sha256'][:16]}")
+    if s.get("mode") == "FILTER":  # issue 9, FILTER mode: position/velocity errors of the filter
+        print(f"  position error median {s['pos_err_m'].get('median', float('nan')):.4f} m (final "
+              f"{s['pos_err_m_final'] or float('nan'):.4f} m), velocity error median "
+              f"{s['vel_err_mps'].get('median', float('nan')):.5f} m/s; estimates sha256 {s['estimates_sha256'][:16]}")
+    else:
+        print(f"  rotation error median {s['rot_err_deg'].get('median', float('nan')):.4f} deg, r_c error median "
+              f"{s['rc_err_m'].get('median', float('nan')):.4f} m; estimates sha256 {s['estimates_sha256'][:16]}")
     print(f"  wrote {args.out}/tm.bin, telemetry.jsonl, estimates.csv, summary.json")
     return 0 if s["exit_code"] == 0 and s["decode_errors"] == 0 else 1
 def _cmd_frontend_accuracy(args: argparse.Namespace) -> int:
@@ -175,9 +180,11 @@ def build_parser() -> argparse.ArgumentParser:
                        "estimates.csv and summary.json. docs/hil.md, docs/packets.md.")
     h.add_argument("--target", choices=("inproc", "host", "aarch64"), default="inproc")
     h.add_argument("--scenario", default="debris-approach", help="preset name (default debris-approach; "
-                   "cubesat-separation runs the MONO_POSE mode)")
-    h.add_argument("--pipeline", choices=("auto", "stereo", "mono"), default="auto", help="pipeline mode: auto = "
-                   "MONO_POSE for separation-campaign presets, else STEREO_MOTION (default auto)")
+                   "cubesat-separation runs the MONO_POSE mode, formation-flying-close / formation-flying the "
+                   "FILTER mode)")
+    h.add_argument("--pipeline", choices=("auto", "stereo", "mono", "filter"), default="auto", help="pipeline mode: "
+                   "auto = MONO_POSE for separation-campaign presets, FILTER for formation-campaign presets, else "
+                   "STEREO_MOTION (default auto)")
     h.add_argument("--frames", type=int, default=50, help="frames of the scenario (default 50)")
     h.add_argument("--out", default="out/hil", help="output directory (default out/hil)")
     h.add_argument("--link", choices=("pipe", "pty"), default="pipe", help="host/aarch64: stdin/stdout pipe or a pty "

@@ -16,3 +16,25 @@ except ImportError:  # pragma: no cover
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="module")
+def host_cmd():
+    """The host stereonav-fsw command line (the HIL tests, issue 9); skipped when it is not built."""
+    from stereonav.hil.targets import TargetUnavailable, find_fsw, fsw_command
+
+    try:
+        return fsw_command("host", find_fsw("host"))
+    except TargetUnavailable as exc:
+        pytest.skip(str(exc))
+
+
+@pytest.fixture(scope="module")
+def aarch64_cmd():
+    """The aarch64 stereonav-fsw under qemu-aarch64 (the HIL tests); skipped when it is not built."""
+    from stereonav.hil.targets import TargetUnavailable, find_fsw, fsw_command
+
+    try:
+        return fsw_command("aarch64", find_fsw("aarch64"))
+    except TargetUnavailable as exc:
+        pytest.skip(f"aarch64 build absent ({exc}); `make test` builds it before the Python tests")

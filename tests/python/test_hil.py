@@ -23,6 +23,7 @@ import stereonav.flight as fl
 from stereonav.hil import (ASM, EVENTS, TC_APID, TM_APID, TcEncoder, decode_stream, load_scenario, select,
                            space_packet, telecommands)
 from stereonav.hil import packets as P
+from stereonav.hil.packets import deterministic_packets
 from stereonav.hil.targets import TargetUnavailable, find_fsw, fsw_command, run_inproc, run_pipe, run_pty
 
 FRAMES = 25
@@ -42,19 +43,6 @@ def scenario():
 @pytest.fixture(scope="module")
 def stream(scenario):
     return telecommands(scenario)
-
-
-@pytest.fixture(scope="module")
-def host_cmd():
-    try:
-        return fsw_command("host", find_fsw("host"))
-    except TargetUnavailable as exc:
-        pytest.skip(str(exc))
-
-
-def _deterministic(tms):
-    """Every packet but CYCLES (timings), as raw bytes: the part that must match bit for bit."""
-    return [t.raw for t in tms if t.name != "CYCLES"]
 
 
 def test_crc_agrees_with_binascii_and_spacepackets_crc():
@@ -121,9 +109,9 @@ def test_inproc_host_pipe_and_pty_are_bit_identical(stream, host_cmd, scenario):
         assert len(select(tms, "ESTIMATE")) == len(scenario.rows), k
         assert [t.name for t in tms] == ["EVENT", "EVENT"] + ["ESTIMATE"] * len(scenario.rows) + \
             ["HOUSEKEEPING", "CYCLES"], k
-    ref = _deterministic(decoded["inproc"][0])
-    assert _deterministic(decoded["pipe"][0]) == ref
-    assert _deterministic(decoded["pty"][0]) == ref
+    ref = deterministic_packets(decoded["inproc"][0])
+    assert deterministic_packets(decoded["pipe"][0]) == ref
+    assert deterministic_packets(decoded["pty"][0]) == ref
     # The cycle counters are live on the host fsw: every stage counted once per frame, non-zero.
     cyc = select(decoded["pipe"][0], "CYCLES")[-1].fields
     assert cyc["clock_source"] == 1
@@ -176,8 +164,8 @@ def _bad_stream(scenario):
     # garbage between packets
     parts.append(b"this is not a packet \x1a\xcf")
     parts.append(enc.framed(TC_APID["FRAME"], fr[2]))
-    # a reserved mode, then back to work
-    parts.append(enc.set_mode("FILTER"))
+    # a mode that does not exist, then back to work
+    parts.append(enc.set_mode(7))
     parts.append(enc.framed(TC_APID["FRAME"], fr[3]))
     barrier = enc.seq[TC_APID["REQUEST_HK"]]
     parts.append(enc.request_hk())
@@ -188,7 +176,7 @@ def _bad_stream(scenario):
 
 
 EXPECTED_EVENTS = ["BOOT", "CONFIGURED", "BAD_LENGTH", "BAD_LENGTH", "GARBAGE", "BAD_CRC", "UNKNOWN_APID",
-                   "GARBAGE", "MODE_UNAVAILABLE"]
+                   "GARBAGE", "BAD_PARAMETER"]
 
 
 def test_bad_packets_are_answered_by_events_and_the_fsw_keeps_running(scenario, host_cmd):
@@ -203,7 +191,7 @@ def test_bad_packets_are_answered_by_events_and_the_fsw_keeps_running(scenario, 
     ev = {e: t.fields for e, t in zip(events, select(tms, "EVENT"))}
     assert ev["TRUNCATED"]["detail"] == 26  # bytes of the packet received before the end
     assert ev["UNKNOWN_APID"]["apid"] == 0x321
-    assert ev["MODE_UNAVAILABLE"]["detail"] == 2
+    assert ev["BAD_PARAMETER"]["detail"] == 7
     # Every good frame was estimated, also the ones after the bad packets.
     est = select(tms, "ESTIMATE")
     assert [t.fields["frame_id"] for t in est] == [int(f) for f in scenario.frame_id[[0, 2, 3]]]
@@ -213,7 +201,7 @@ def test_bad_packets_are_answered_by_events_and_the_fsw_keeps_running(scenario, 
     assert hk["bytes_discarded"] > 0
     # The same stream in process gives the same telemetry, bit for bit (cycles aside).
     inproc, _ = decode_stream(run_inproc(tc))
-    assert _deterministic(inproc) == _deterministic(tms)
+    assert deterministic_packets(inproc) == deterministic_packets(tms)
     # Over a pty (no end of file there, so no truncated tail): the fsw answers the barrier after
     # every bad packet.
     pty, code_pty = run_pty(host_cmd, body, barrier, timeout_s=120)
@@ -221,7 +209,7 @@ def test_bad_packets_are_answered_by_events_and_the_fsw_keeps_running(scenario, 
     ptms, perr = decode_stream(pty)
     assert not perr
     assert [t.fields["event"] for t in select(ptms, "EVENT")] == EXPECTED_EVENTS
-    assert _deterministic(ptms) == _deterministic(inproc)[:len(_deterministic(ptms))]
+    assert deterministic_packets(ptms) == deterministic_packets(inproc)[:len(deterministic_packets(ptms))]
 
 
 def test_fsw_command_line_errors(host_cmd, tmp_path):

@@ -18,6 +18,7 @@ import pytest
 import stereonav.flight as fl
 from stereonav.hil import TC_APID, TcEncoder, decode_stream, select
 from stereonav.hil import packets as P
+from stereonav.hil.packets import deterministic_packets
 from stereonav.hil.mono import estimate_separation_reference, load_mono_scenario, mono_telecommands
 from stereonav.hil.targets import TargetUnavailable, find_fsw, fsw_command, run_inproc, run_pipe
 
@@ -45,14 +46,10 @@ def inproc(stream):
     return tms
 
 
-def _deterministic(tms):
-    return [t.raw for t in tms if t.name != "CYCLES"]
-
-
 def test_tables_include_the_mono_packets():
     c = fl.packet_constants()
     assert c["tc_apid"] == P.TC_APID and c["tm_apid"] == P.TM_APID and c["events"] == P.EVENTS
-    assert c["format_version"] == 2
+    assert c["format_version"] == 3
     m = np.zeros((8, 3))
     cfg = P.MonoConfig(1000.0, 1.0, 2.0, m)
     assert len(cfg.payload()) == c["payload_bytes"]["MONO_CONFIGURE_HEADER"] + 8 * c["payload_bytes"]["MONO_MARKER"]
@@ -97,7 +94,7 @@ def test_host_pipe_is_bit_identical(stream, inproc):
     assert code == 0
     tms, errors = decode_stream(out)
     assert not errors
-    assert _deterministic(tms) == _deterministic(inproc)
+    assert deterministic_packets(tms) == deterministic_packets(inproc)
 
 
 def test_aarch64_fsw_agrees_within_tolerance(stream, inproc):

@@ -48,10 +48,10 @@ def run_target(target: str, tc: bytes, barrier_seq: int, *, link: str = "pipe", 
 
 
 def estimate_digest(tms) -> str:
-    """SHA-256 over the ESTIMATE and MONO_ESTIMATE packets (header to CRC), in order."""
+    """SHA-256 over the ESTIMATE, MONO_ESTIMATE and FILTER_ESTIMATE packets (header to CRC), in order."""
     h = hashlib.sha256()
     for t in tms:
-        if t.name in ("ESTIMATE", "MONO_ESTIMATE"):
+        if t.name in ("ESTIMATE", "MONO_ESTIMATE", "FILTER_ESTIMATE"):
             h.update(t.raw)
     return h.hexdigest()
 
@@ -81,34 +81,48 @@ def _stats(x: np.ndarray) -> dict:
     return {"n": int(x.size), "median": float(np.median(x)), "p95": float(np.percentile(x, 95)), "max": float(x.max())}
 
 
-def summarise(sc: Scenario, tms, errors, info: dict, target: str) -> dict:
-    est = select(tms, "ESTIMATE")
-    rot, rce = _errors(sc, est) if est else (np.array([]), np.array([]))
+def common_summary(tms, errors, info: dict, target: str, scenario: str, mode: str, sent: int, estimates: int,
+                   digest: str) -> dict:
+    """The summary.json keys every scenario has: target and run, packet and event counts, decode
+    errors, the estimate digest, the last CYCLES and HOUSEKEEPING."""
     cyc = select(tms, "CYCLES")
     hk = select(tms, "HOUSEKEEPING")
     return {
-        "target": target, **info, "scenario": sc.name, "pairs_sent": len(sc.rows),
+        "target": target, **info, "scenario": scenario, "mode": mode, "pairs_sent": sent,
         "packets": dict(collections.Counter(t.name for t in tms)),
         "events": dict(collections.Counter(t.fields["event"] for t in select(tms, "EVENT"))),
-        "decode_errors": len(errors),
-        "estimates": len(est),
-        "estimate_status": dict(collections.Counter(str(t.fields["status"]) for t in est)),
-        "tracker_status": dict(collections.Counter(str(t.fields["tracker_status"]) for t in est)),
-        "rot_err_deg": _stats(rot), "rc_err_m": _stats(rce),
-        "omega_TC_C_final": est[-1].fields["omega_TC_C"] if est else None,
-        "estimates_sha256": estimate_digest(tms),
+        "decode_errors": len(errors), "estimates": estimates, "estimates_sha256": digest,
         "cycles": cyc[-1].fields if cyc else None,
         "housekeeping": hk[-1].fields if hk else None,
     }
 
 
-def write_outputs(out: Path, tc: bytes, tm: bytes, tms, sc: Scenario, summary: dict) -> None:
+def summarise(sc: Scenario, tms, errors, info: dict, target: str, digest: str | None = None) -> dict:
+    est = select(tms, "ESTIMATE")
+    rot, rce = _errors(sc, est) if est else (np.array([]), np.array([]))
+    return {
+        **common_summary(tms, errors, info, target, sc.name, "STEREO_MOTION", len(sc.rows), len(est),
+                         digest or estimate_digest(tms)),
+        "estimate_status": dict(collections.Counter(str(t.fields["status"]) for t in est)),
+        "tracker_status": dict(collections.Counter(str(t.fields["tracker_status"]) for t in est)),
+        "rot_err_deg": _stats(rot), "rc_err_m": _stats(rce),
+        "omega_TC_C_final": est[-1].fields["omega_TC_C"] if est else None,
+    }
+
+
+def write_common(out: Path, tc: bytes, tm: bytes, tms, summary: dict) -> None:
+    """The files every scenario writes: tc.bin, tm.bin, telemetry.jsonl and summary.json."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "tc.bin").write_bytes(tc)
     (out / "tm.bin").write_bytes(tm)
     with open(out / "telemetry.jsonl", "w") as f:
         for t in tms:
             f.write(json.dumps({"apid": t.apid, "seq": t.seq, "name": t.name, **t.fields}) + "\n")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+
+
+def write_outputs(out: Path, tc: bytes, tm: bytes, tms, sc: Scenario, summary: dict) -> None:
+    write_common(out, tc, tm, tms, summary)
     by_id = {int(f): i for i, f in enumerate(sc.frame_id)}
     with open(out / "estimates.csv", "w") as f:
         f.write("frame_id,t_s,range_m,status,tracker_status,num_inliers,iterations,sigma_x,sigma_y,sigma_z,"
@@ -123,7 +137,23 @@ def write_outputs(out: Path, tc: bytes, tm: bytes, tms, sc: Scenario, summary: d
             vals = [e["frame_id"], e["t_s"], rg, e["status"], e["tracker_status"], e["num_inliers"], e["iterations"],
                     *e["sigma"], *e["r_c"], *ts, *tr, *e["omega_TC_C"], e["confidence"]]
             f.write(",".join(repr(float(v)) if isinstance(v, (float, np.floating)) else str(v) for v in vals) + "\n")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+
+
+PIPELINES = ("auto", "stereo", "mono", "filter")
+
+
+def _pipeline_of(scenario: str, pipeline: str) -> str:
+    """The pipeline mode a scenario runs in: as asked, or for "auto" from the preset's campaign kind."""
+    from .filter import is_filter_preset
+    from .mono import is_mono_preset
+
+    if pipeline not in PIPELINES:
+        raise ValueError(f"pipeline must be one of {PIPELINES}, got {pipeline!r}")
+    if pipeline != "auto":
+        return pipeline
+    if is_mono_preset(scenario):
+        return "mono"
+    return "filter" if is_filter_preset(scenario) else "stereo"
 
 
 def run_hil(target: str, scenario: str, frames: int, out: str | Path, *, link: str = "pipe", fsw=None,
@@ -131,25 +161,28 @@ def run_hil(target: str, scenario: str, frames: int, out: str | Path, *, link: s
             timeout_s: float = 300.0, pipeline: str = "auto") -> dict:
     """Run ``scenario`` (``frames`` frames) on ``target`` and write DIR's files (module docstring).
     ``pipeline``: "stereo" (STEREO_MOTION), "mono" (MONO_POSE; the separation campaign's presets,
-    hil/mono.py) or "auto" (mono for such presets, else stereo)."""
-    from .mono import is_mono_preset, load_mono_scenario, mono_telecommands, summarise_mono, write_mono_outputs
+    hil/mono.py), "filter" (FILTER; the formation campaign's presets, hil/filter.py) or "auto"
+    (from the preset's campaign kind, else stereo)."""
+    from . import filter as hf
+    from . import mono as hm
 
-    if pipeline not in ("auto", "stereo", "mono"):
-        raise ValueError(f"pipeline must be 'auto', 'stereo' or 'mono', got {pipeline!r}")
-    if pipeline == "mono" or (pipeline == "auto" and is_mono_preset(scenario)):
-        if hk_period_frames:
-            raise ValueError("--hk-period is not supported by the mono scenario (HOUSEKEEPING at the end only)")
-        msc = load_mono_scenario(scenario, frames, seed=seed, method=method)
-        tc, barrier = mono_telecommands(msc)
-        tm, info = run_target(target, tc, barrier, link=link, fsw=fsw, timeout_s=timeout_s)
-        tms, errors = decode_stream(tm)
-        summary = summarise_mono(msc, tms, errors, info, target, estimate_digest(tms))
-        write_mono_outputs(Path(out), tc, tm, tms, msc, summary)
-        return summary
-    sc = load_scenario(scenario, frames, seed=seed, method=method, hk_period_frames=hk_period_frames)
-    tc, barrier = telecommands(sc)
+    kind = _pipeline_of(scenario, pipeline)
+    if kind != "stereo" and hk_period_frames:
+        raise ValueError(f"--hk-period is not supported by the {kind} scenario (HOUSEKEEPING at the end only)")
+    if kind == "mono":
+        sc = hm.load_mono_scenario(scenario, frames, seed=seed, method=method)
+        tc, barrier = hm.mono_telecommands(sc)
+        summ, write = hm.summarise_mono, hm.write_mono_outputs
+    elif kind == "filter":
+        sc = hf.load_filter_scenario(scenario, frames, seed=seed)
+        tc, barrier = hf.filter_telecommands(sc)
+        summ, write = hf.summarise_filter, hf.write_filter_outputs
+    else:
+        sc = load_scenario(scenario, frames, seed=seed, method=method, hk_period_frames=hk_period_frames)
+        tc, barrier = telecommands(sc)
+        summ, write = summarise, write_outputs
     tm, info = run_target(target, tc, barrier, link=link, fsw=fsw, timeout_s=timeout_s)
     tms, errors = decode_stream(tm)
-    summary = summarise(sc, tms, errors, info, target)
-    write_outputs(Path(out), tc, tm, tms, sc, summary)
+    summary = summ(sc, tms, errors, info, target, estimate_digest(tms))
+    write(Path(out), tc, tm, tms, sc, summary)
     return summary

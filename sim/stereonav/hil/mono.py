@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
+from .driver import _stats, common_summary, write_common
 from .packets import MonoConfig, TcEncoder, select
 
 
@@ -81,12 +81,9 @@ def mono_telecommands(sc: MonoScenario, enc: TcEncoder | None = None) -> tuple[b
     """SET_MODE MONO_POSE, MONO_CONFIGURE, every MONO_FRAME, the REQUEST_HK barrier; returns
     (stream, barrier sequence count)."""
     enc = enc or TcEncoder()
-    parts = [enc.set_mode("MONO_POSE"), enc.mono_configure(sc.config)]
-    for k in range(len(sc.t_s)):
-        parts.append(enc.mono_frame(int(sc.frame_id[k]), float(sc.t_s[k]), sc.uv[k], sc.visible[k]))
-    barrier = enc.seq[0x013]
-    parts.append(enc.request_hk())
-    return b"".join(parts), barrier
+    return enc.mode_run("MONO_POSE", enc.mono_configure(sc.config),
+                        (enc.mono_frame(int(i), float(t), uv, vis) for i, t, uv, vis in
+                         zip(sc.frame_id, sc.t_s, sc.uv, sc.visible)))
 
 
 def estimate_separation_reference(sc: MonoScenario) -> dict:
@@ -97,13 +94,6 @@ def estimate_separation_reference(sc: MonoScenario) -> dict:
     est = fl.MonoPoseEstimator(r["camera"], r["markers_B"], r["config"])
     return fl.estimate_separation(est, sc.uv, sc.visible, dt_s=r["dt_s"], body=r["body"], omega0_TN_T=r["omega0"],
                                   use_prior=True, rk4_steps=r["rk4_steps"])
-
-
-def _stats(x: np.ndarray) -> dict:
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return {"n": 0}
-    return {"n": int(x.size), "median": float(np.median(x)), "p95": float(np.percentile(x, 95)), "max": float(x.max())}
 
 
 def mono_errors(sc: MonoScenario, est: list) -> tuple[np.ndarray, np.ndarray]:
@@ -124,29 +114,16 @@ def mono_errors(sc: MonoScenario, est: list) -> tuple[np.ndarray, np.ndarray]:
 def summarise_mono(sc: MonoScenario, tms, errors, info: dict, target: str, digest: str) -> dict:
     est = select(tms, "MONO_ESTIMATE")
     rot, rce = mono_errors(sc, est)
-    cyc = select(tms, "CYCLES")
-    hk = select(tms, "HOUSEKEEPING")
     return {
-        "target": target, **info, "scenario": sc.name, "mode": "MONO_POSE", "pairs_sent": len(sc.t_s),
-        "packets": dict(collections.Counter(t.name for t in tms)),
-        "events": dict(collections.Counter(t.fields["event"] for t in select(tms, "EVENT"))),
-        "decode_errors": len(errors), "estimates": len(est),
+        **common_summary(tms, errors, info, target, sc.name, "MONO_POSE", len(sc.t_s), len(est), digest),
         "estimate_status": dict(collections.Counter(str(t.fields["status"]) for t in est)),
         "rot_err_deg": _stats(rot), "rc_err_m": _stats(rce),
         "generations": _stats(np.array([t.fields["generations"] for t in est], float)),
-        "estimates_sha256": digest,
-        "cycles": cyc[-1].fields if cyc else None,
-        "housekeeping": hk[-1].fields if hk else None,
     }
 
 
 def write_mono_outputs(out: Path, tc: bytes, tm: bytes, tms, sc: MonoScenario, summary: dict) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "tc.bin").write_bytes(tc)
-    (out / "tm.bin").write_bytes(tm)
-    with open(out / "telemetry.jsonl", "w") as f:
-        for t in tms:
-            f.write(json.dumps({"apid": t.apid, "seq": t.seq, "name": t.name, **t.fields}) + "\n")
+    write_common(out, tc, tm, tms, summary)
     est = select(tms, "MONO_ESTIMATE")
     rot, rce = mono_errors(sc, est)
     with open(out / "estimates.csv", "w") as f:
@@ -160,4 +137,3 @@ def write_mono_outputs(out: Path, tc: bytes, tm: bytes, tms, sc: MonoScenario, s
             vals = [k, e["t_s"], float(np.linalg.norm(tr)), e["status"], int(e["used_prior"]), e["generations"],
                     *e["krylov_rad"], *e["r_TC_C"], e["cost_px"], *tk, *tr, rot[j], rce[j]]
             f.write(",".join(repr(float(v)) if isinstance(v, (float, np.floating)) else str(v) for v in vals) + "\n")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

@@ -23,8 +23,9 @@ MAX_PACKET_BYTES = 16408
 SEQ_MODULO = 16384
 
 TC_APID = {"CONFIGURE": 0x010, "RESET": 0x011, "SET_MODE": 0x012, "REQUEST_HK": 0x013, "FRAME": 0x020,
-           "MONO_CONFIGURE": 0x014, "MONO_FRAME": 0x021}
-TM_APID = {"ESTIMATE": 0x100, "EVENT": 0x101, "CYCLES": 0x102, "HOUSEKEEPING": 0x103, "MONO_ESTIMATE": 0x104}
+           "MONO_CONFIGURE": 0x014, "MONO_FRAME": 0x021, "FILTER_CONFIGURE": 0x015, "FILTER_FRAME": 0x022}
+TM_APID = {"ESTIMATE": 0x100, "EVENT": 0x101, "CYCLES": 0x102, "HOUSEKEEPING": 0x103, "MONO_ESTIMATE": 0x104,
+           "FILTER_ESTIMATE": 0x105}
 TM_NAME = {v: k for k, v in TM_APID.items()}
 MODES = {"STEREO_MOTION": 1, "FILTER": 2, "MONO_POSE": 3}
 EVENTS = {"BOOT": 1, "CONFIGURED": 2, "CONFIG_REJECTED": 3, "RESET_DONE": 4, "MODE_CHANGED": 5,
@@ -46,6 +47,10 @@ _MONO_FRAME_HEADER = struct.Struct(">IdHH")                             # 16, th
 _MONO_ROW = np.dtype([("u", ">f8"), ("v", ">f8"), ("visible", "u1")])  # 17
 _MONO_EST_HEAD = struct.Struct(">IdBBBBIIII")                           # 32, then 27 f64
 assert _MONO_CONFIGURE.size == 232 and _MONO_ROW.itemsize == 17 and _MONO_EST_HEAD.size == 32
+_FILTER_CONFIGURE = struct.Struct(">13d3dIBBH6d21d3d3d9d")  # 472
+_FILTER_FRAME = struct.Struct(">IdBBH4d")                      # 48
+_FILTER_EST_HEAD = struct.Struct(">IdBBBBBBBBIIIIIdd")         # 56, then 33 f64
+assert _FILTER_CONFIGURE.size == 472 and _FILTER_FRAME.size == 48 and _FILTER_EST_HEAD.size == 56
 assert _CONFIGURE.size == 124 and _EVENT.size == 12 and _HK.size == 36 and _EST_HEAD.size == 36
 
 
@@ -144,6 +149,55 @@ class MonoConfig:
         return head + m.astype(">f8").tobytes()
 
 
+@dataclasses.dataclass
+class FilterConfig:
+    """Contents of the FILTER_CONFIGURE telecommand (docs/packets.md): the RelativeNavFilter's
+    configuration (defaults as the flight code's RelativeNavConfig), its initial state x0 =
+    [rho_N, rho_dot_N] [m, m/s] and covariance P0 (6, 6), the chief's ECI state at the first frame
+    and the camera attitude dcm_CN."""
+    focal_px: float
+    cx_px: float
+    cy_px: float
+    baseline_m: float
+    x0: np.ndarray
+    P0: np.ndarray
+    r_chief_N: np.ndarray
+    v_chief_N: np.ndarray
+    dcm_CN: np.ndarray
+    pixel_sigma_px: float = 0.5
+    match_sigma_px: float = 0.5
+    accel_psd: float = 1e-10
+    mu: float = 3.986004418e14
+    max_substep_s: float = 10.0
+    gate_bearing_chi2: float = 13.82
+    gate_depth_chi2: float = 10.83
+    gate_stereo_chi2: float = 16.27
+    max_depth_rel_sigma: float = 0.1
+    r_camera_C: tuple = (0.0, 0.0, 0.0)
+    bearing_iterations: int = 5
+    stereo_model: str = "decorrelated"
+
+    def payload(self) -> bytes:
+        P = np.asarray(self.P0, dtype=np.float64).reshape(6, 6)
+        return _FILTER_CONFIGURE.pack(
+            self.focal_px, self.cx_px, self.cy_px, self.baseline_m, self.pixel_sigma_px, self.match_sigma_px,
+            self.accel_psd, self.mu, self.max_substep_s, self.gate_bearing_chi2, self.gate_depth_chi2,
+            self.gate_stereo_chi2, self.max_depth_rel_sigma, *map(float, self.r_camera_C), int(self.bearing_iterations),
+            {"decorrelated": 0, "independent": 1}[self.stereo_model], 0, 0,
+            *map(float, np.asarray(self.x0, float).reshape(6)), *map(float, P[np.triu_indices(6)]),
+            *map(float, np.asarray(self.r_chief_N, float).reshape(3)),
+            *map(float, np.asarray(self.v_chief_N, float).reshape(3)),
+            *map(float, np.asarray(self.dcm_CN, float).reshape(9)))
+
+
+def filter_frame_payload(frame_id: int, t_s: float, uv_left, uv_right, updates: int = 3) -> bytes:
+    """FILTER_FRAME payload: id, time [s], update mask (bit 0 bearing, bit 1 stereo), then the
+    target's left pixel (u_L, v_L) and right pixel (u_R, v_R) [px] as f64."""
+    l = np.asarray(uv_left, float).reshape(2)
+    r = np.asarray(uv_right, float).reshape(2)
+    return _FILTER_FRAME.pack(int(frame_id), float(t_s), int(updates), 0, 0, *map(float, l), *map(float, r))
+
+
 def mono_frame_payload(frame_id: int, t_s: float, uv: np.ndarray, visible: np.ndarray | None = None) -> bytes:
     """MONO_FRAME payload: id, time [s], marker count, then per marker u, v [px] (f64) and a
     visibility byte (1 seen, 0 not), in MONO_CONFIGURE's marker order."""
@@ -181,6 +235,16 @@ class TcEncoder:
     def request_hk(self) -> bytes:
         return self.framed(TC_APID["REQUEST_HK"])
 
+    def mode_run(self, mode: str, configure: bytes, frames) -> tuple[bytes, int]:
+        """SET_MODE ``mode``, the mode's configure telecommand, its frames and the barrier."""
+        return self.with_barrier([self.set_mode(mode), configure, *frames])
+
+    def with_barrier(self, parts: list[bytes]) -> tuple[bytes, int]:
+        """``parts`` joined and closed by the REQUEST_HK barrier (its HOUSEKEEPING answer comes
+        after the telemetry of everything before it); returns (stream, barrier sequence count)."""
+        barrier = self.seq[TC_APID["REQUEST_HK"]]
+        return b"".join([*parts, self.request_hk()]), barrier
+
     def frame(self, frame_id: int, t_s: float, rows: np.ndarray) -> bytes:
         return self.framed(TC_APID["FRAME"], frame_payload(frame_id, t_s, rows))
 
@@ -189,6 +253,12 @@ class TcEncoder:
 
     def mono_frame(self, frame_id: int, t_s: float, uv: np.ndarray, visible: np.ndarray | None = None) -> bytes:
         return self.framed(TC_APID["MONO_FRAME"], mono_frame_payload(frame_id, t_s, uv, visible))
+
+    def filter_configure(self, cfg: FilterConfig) -> bytes:
+        return self.framed(TC_APID["FILTER_CONFIGURE"], cfg.payload())
+
+    def filter_frame(self, frame_id: int, t_s: float, uv_left, uv_right, updates: int = 3) -> bytes:
+        return self.framed(TC_APID["FILTER_FRAME"], filter_frame_payload(frame_id, t_s, uv_left, uv_right, updates))
 
 
 def frame_payload(frame_id: int, t_s: float, rows: np.ndarray) -> bytes:
@@ -281,6 +351,23 @@ def decode_payload(apid: int, p: bytes) -> dict:
                 "generations": gens, "evaluations": evals, "markers_used": used, "refine_iterations": riters,
                 "krylov_rad": kry, "dcm_TC": np.reshape(dcm, (3, 3)).tolist(), "r_TC_C": r, "r_TC_C_eq6": r6,
                 "r_TC_C_ls": rls, "cost_px": cost, "cost_de_px": cost_de, "rms_px": rms, "next_prior_rad": nxt}
+    if name == "FILTER_ESTIMATE":
+        if len(p) != 320:
+            raise ValueError(f"FILTER_ESTIMATE payload of {len(p)} bytes")
+        (fid, t_s, mode, sp, sb, ss, flags, dof, iters, mask, steps, ba, br, sa, sr, nis_b,
+         nis_s) = _FILTER_EST_HEAD.unpack_from(p)
+        d = list(struct.unpack_from(">33d", p, _FILTER_EST_HEAD.size))
+        x, d = _vec(d, 6)
+        P, d = d[:21], d[21:]
+        rc, d = _vec(d, 3)
+        vc, _ = _vec(d, 3)
+        return {"frame_id": fid, "t_s": t_s, "mode": mode, "predict_status": sp, "status": sb, "bearing_status": sb,
+                "stereo_status": ss, "initialised": bool(flags & 1), "predicted": bool(flags & 2),
+                "bearing_applied": bool(flags & 4), "stereo_applied": bool(flags & 8),
+                "bearing_gated": bool(flags & 16), "stereo_gated": bool(flags & 32), "stereo_dof": dof,
+                "bearing_iterations": iters, "updates": mask, "steps": steps, "bearing_accepted": ba,
+                "bearing_rejected": br, "stereo_accepted": sa, "stereo_rejected": sr, "nis_bearing": nis_b,
+                "nis_stereo": nis_s, "x": x, "P": _sym(P, 6), "r_chief_N": rc, "v_chief_N": vc}
     raise ValueError(f"unknown telemetry APID 0x{apid:03x}")
 
 
@@ -338,6 +425,12 @@ class TmDecoder:
     def _drop(self, n: int) -> None:
         del self.buf[:n]
         self.offset += n
+
+
+def deterministic_packets(tms: Iterable[Tm]) -> list[bytes]:
+    """Every packet but CYCLES (whose counts are timings), as raw bytes: the part of a run's
+    telemetry that must match bit for bit between the targets."""
+    return [t.raw for t in tms if t.name != "CYCLES"]
 
 
 def decode_stream(data: bytes) -> tuple[list[Tm], list[tuple[int, str]]]:

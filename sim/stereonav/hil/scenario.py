@@ -74,6 +74,4 @@ def telecommands(sc: Scenario, enc: TcEncoder | None = None) -> tuple[bytes, int
     parts = [enc.configure(sc.config)]
     for fid, t, r in zip(sc.frame_id, sc.t_s, sc.rows):
         parts.append(enc.frame(int(fid), float(t), r))
-    barrier = enc.seq[0x013]
-    parts.append(enc.request_hk())
-    return b"".join(parts), barrier
+    return enc.with_barrier(parts)
