@@ -150,8 +150,9 @@ def test_bad_packets_and_reset_keep_the_last_good_estimate(run, host_cmd):
     assert events[4]["detail"] == 3
     est = select(tms, "FILTER_ESTIMATE")
     ref = select(inproc, "FILTER_ESTIMATE")
-    # frames 0..3 equal the clean run's (the bad packets changed nothing), then frame 0 again
-    assert [t.raw for t in est] == [t.raw for t in ref[:4]] + [ref[0].raw]
+    # frames 0..3 equal the clean run's (the bad packets changed nothing), then frame 0 again (the
+    # payloads: the packet after RESET has the next telemetry sequence count)
+    assert [t.raw[6:-2] for t in est] == [t.raw[6:-2] for t in ref[:4]] + [ref[0].raw[6:-2]]
     assert decode_stream(run_inproc(tc))[0] and deterministic_packets(decode_stream(run_inproc(tc))[0]) == deterministic_packets(tms)
     pty, code_pty = run_pty(host_cmd, body, barrier, timeout_s=120)
     assert code_pty == 0
