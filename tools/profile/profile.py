@@ -22,9 +22,10 @@ estimator call), each method (fast, paper) and each range of the debris preset:
 and writes one table to docs/profile.md. Counts are per frame pair (region count / pairs) and
 deterministic: same seeds, same binaries, same numbers.
 
-The stage list is data (STAGES below): a stage whose flight code does not exist yet (the Kalman
-filter of paper 002) is shown as "not built"; once stereonav::filter exists, its row needs the
-driver's entry (tools/profile/stage_instructions.cpp, kStages) switched on, nothing here.
+The stage list is data (STAGES below): a stage whose flight code does not exist is shown as "not
+built" (the driver's kStages entry says so, tools/profile/stage_instructions.cpp). The filter row
+is one FILTER-mode frame of the paper 002 filter (predict over 1 s, bearing and stereo update) on
+the formation-flying-close geometry (100 m), run once per frame pair by the same driver.
 
 `--quick` is the check mode used by tests/python/test_profile.py: one small stage, a few pairs,
 host and aarch64, JSON on stdout, no docs written.
@@ -67,7 +68,8 @@ STAGES = [
           r"MotionEstimatorIfE8estimate"),
     Stage("tracker", "tracker (MotionTracker::update)", "motion_tracker.cpp",
           r"MotionTrackerIfE6update"),
-    Stage("filter", "filter (paper 002 Kalman filter)", None, None),
+    Stage("filter", "filter (paper 002: predict + bearing + stereo update)", "relative_nav_filter.cpp",
+          r"RelativeNavFilterIfE(7predict|14update_bearing|13update_stereo)E"),
     Stage("estimate", "whole estimator call (= per frame pair, issue 3)", "motion_estimator.cpp",
           r"MotionEstimatorIfE8estimate"),
 ]
@@ -433,10 +435,15 @@ How to read it:
   "whole estimator call" brackets `estimate()` itself (issue 3's figure, comparable with
   `docs/results.md` section 4); it is the three stages plus the input checks. The tracker row is
   `MotionTracker::update`; it does not depend on the method beyond the increments it is fed.
-* **filter**: the paper 002 Kalman filter (`stereonav::filter`) is not in this tree yet, so the row
-  says "not built". When it lands, its entry in `kStages` of `tools/profile/stage_instructions.cpp`
-  (the call, timed with `StageTimer(…, Stage::kFilter)`) fills the row; the table is data-driven
-  (`STAGES` in `profile.py`).
+* **filter**: one frame of the pipeline's FILTER mode, the paper 002 relative-navigation filter
+  (`RelativeNavFilter`, `flight/include/stereonav/filter/`): `predict` over 1 s (eq 4, the chief
+  carried by RK4), `update_bearing` (step 1, iterated EKF, 5 Gauss–Newton iterations at most) and
+  `update_stereo` (step 2, the decorrelated depth) on the same pixels, timed with
+  `StageTimer(…, Stage::kFilter)` in `tools/profile/stage_instructions.cpp`, on the
+  formation-flying-close geometry (a target 100 m down the boresight, f = 125 mm / 7.4 µm,
+  B = 1 m). It does not depend on the method or the landmark count (one target point); the
+  method columns repeat it. M7: `relative_nav_filter.cpp`, worst stack over the three entry
+  functions.
 * **x86-64** counts are callgrind's `Ir` between the driver's marker functions (client requests
   `CALLGRIND_TOGGLE_COLLECT`, run with `--collect-atstart=no`); **aarch64** counts are guest
   instructions executed between the entries of the same marker functions, counted per

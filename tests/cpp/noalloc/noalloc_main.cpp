@@ -329,19 +329,6 @@ int main() {
   int good = 0, nav_good = 0;
   for (int k = 0; k < frames; ++k) {
     nav_good += nav_step(g_nav, k, rng) + nav_step(g_nav_f, k, rng);
-    // Every 10th frame also through the pipeline in FILTER mode (configured at k = 0, a frame with
-    // a non-finite time every 100 frames, a RESET at k = 1000).
-    if (k == 0) {
-      g_payload[0] = static_cast<std::uint8_t>(io::Mode::kFilter);
-      send_filter_tc(0x012, 0, 1);
-      send_filter_tc(0x015, 0, filter_configure_payload());
-    }
-    if (k == 1000) send_filter_tc(0x011, 0, 0);
-    if (k % 10 == 0) {
-      const std::uint16_t seq = static_cast<std::uint16_t>(k / 10 + k / 100);
-      send_filter_tc(0x022, seq, filter_frame_payload(k, 1.0 * k, rng));
-      if (k % 100 == 50) send_filter_tc(0x022, static_cast<std::uint16_t>(seq + 1), filter_frame_payload(k, std::numeric_limits<double>::quiet_NaN(), rng));
-    }
     const double range = 80.0 - 75.0 * k / frames;  // the approach, 80 m -> 5 m
     const double w = (k % 3 == 0) ? 0.25 : ((k % 3 == 1) ? 0.5 : 0.75);
     bench::make_pair(rng, range, 60, w, g_pair);
@@ -370,6 +357,20 @@ int main() {
     }
     // Bad input on the same objects must not allocate either.
     if (k % 100 == 0) g_fast.estimate(g_pair.l0, g_pair.r0, g_pair.l1, g_pair.r1, 2, g_res);
+    // Every 10th frame also through the pipeline in FILTER mode (configured at k = 0, a frame with
+    // a non-finite time every 100 frames, a RESET at k = 1000); after the stereo pipeline's CONFIGURE, which
+    // is sent from g_payload at k = 0. One FILTER_FRAME a second of the static-target geometry.
+    if (k == 0) {
+      g_payload[0] = static_cast<std::uint8_t>(io::Mode::kFilter);
+      send_filter_tc(0x012, 0, 1);
+      send_filter_tc(0x015, 0, filter_configure_payload());
+    }
+    if (k == 1000) send_filter_tc(0x011, 0, 0);
+    if (k % 10 == 0) {
+      const std::uint16_t seq = static_cast<std::uint16_t>(k / 10 + k / 100);
+      send_filter_tc(0x022, seq, filter_frame_payload(k, 0.1 * k, rng));
+      if (k % 100 == 50) send_filter_tc(0x022, static_cast<std::uint16_t>(seq + 1), filter_frame_payload(k, std::numeric_limits<double>::quiet_NaN(), rng));
+    }
     // Mono pose every 10th frame: predict (RK4), project the markers, estimate with the prior.
     if (k % 10 == 0) {
       RigidBodyState<float> next;
