@@ -441,8 +441,9 @@ How to read it:
   `update_stereo` (step 2, the decorrelated depth) on the same pixels, timed with
   `StageTimer(…, Stage::kFilter)` in `tools/profile/stage_instructions.cpp`, on the
   formation-flying-close geometry (a target 100 m down the boresight, f = 125 mm / 7.4 µm,
-  B = 1 m). It does not depend on the method or the landmark count (one target point); the
-  method columns repeat it. M7: `relative_nav_filter.cpp`, worst stack over the three entry
+  B = 1 m). It does not depend on the method, the range or the landmarks (one target point): the
+  rows differ only because each run draws the filter's pixel noise after its own frame pairs
+  (100 or 20 frames, and the bearing update's Gauss–Newton iterations vary with the noise). M7: `relative_nav_filter.cpp`, worst stack over the three entry
   functions.
 * **x86-64** counts are callgrind's `Ir` between the driver's marker functions (client requests
   `CALLGRIND_TOGGLE_COLLECT`, run with `--collect-atstart=no`); **aarch64** counts are guest
