@@ -68,7 +68,7 @@ void bind_estimation(py::module_& m) {
                        std::uint32_t bundle_iterations, std::uint32_t de_population, std::uint32_t de_generations,
                        double de_F, double de_CR, const std::string& de_strategy, std::uint32_t de_refine_generations,
                        double de_box_rotation_rad, double de_box_translation_m, bool use_previous_as_prior,
-                       std::uint64_t seed) {
+                       std::uint64_t seed, double min_inlier_ratio, std::uint32_t max_points) {
              Cfg c;
              c.method = parse_method(method);
              c.sample_size = sample_size;
@@ -92,12 +92,15 @@ void bind_estimation(py::module_& m) {
              c.de_box_translation_m = de_box_translation_m;
              c.use_previous_as_prior = use_previous_as_prior;
              c.seed = seed;
+             c.min_inlier_ratio = min_inlier_ratio;
+             c.max_points = max_points;
              const Status s = c.validate();
              if (!ok(s))
                throw py::value_error(std::string("EstimatorConfig: ") + to_string(s) +
                                      " (sample_size 3..20, max_iterations 1..1000, 0 < confidence <= 1, "
                                      "threshold and sigma > 0, min_inliers >= 3, de_population 4..64, "
-                                     "de_generations 1..1000, 0 < F <= 2, 0 <= CR <= 1)");
+                                     "de_generations 1..1000, 0 < F <= 2, 0 <= CR <= 1, 0 <= min_inlier_ratio <= 1, "
+                                     "max_points up to " + std::to_string(cap::kMaxLandmarks) + ")");
              return c;
            }),
            py::kw_only(), py::arg("method") = "fast", py::arg("sample_size") = 3, py::arg("max_iterations") = 500,
@@ -107,7 +110,8 @@ void bind_estimation(py::module_& m) {
            py::arg("de_generations") = 40, py::arg("de_F") = 0.7, py::arg("de_CR") = 0.9,
            py::arg("de_strategy") = "rand1bin", py::arg("de_refine_generations") = 60,
            py::arg("de_box_rotation_rad") = 0.05, py::arg("de_box_translation_m") = 0.5,
-           py::arg("use_previous_as_prior") = true, py::arg("seed") = 1)
+           py::arg("use_previous_as_prior") = true, py::arg("seed") = 1, py::arg("min_inlier_ratio") = 0.0,
+           py::arg("max_points") = static_cast<std::uint32_t>(cap::kMaxLandmarks))
       .def_property_readonly("method", [](const Cfg& c) { return method_name(c.method); })
       .def_readonly("sample_size", &Cfg::sample_size)
       .def_readonly("max_iterations", &Cfg::max_iterations)
@@ -116,6 +120,9 @@ void bind_estimation(py::module_& m) {
       .def_readonly("pixel_sigma_px", &Cfg::pixel_sigma_px)
       .def_readonly("min_inliers", &Cfg::min_inliers)
       .def_readonly("seed", &Cfg::seed)
+      .def_readonly("min_inlier_ratio", &Cfg::min_inlier_ratio,
+                    "lowest inlier share the RANSAC bound is sized for (0: no cap below max_iterations)")
+      .def_readonly("max_points", &Cfg::max_points, "per-frame point budget (rows beyond it are not used)")
       .def_property_readonly("refinement", [](const Cfg& c) { return c.refinement == Refinement::kBundle ? "bundle" : "weighted"; })
       .def_property_readonly("de_population", [](const Cfg& c) { return c.de.population; })
       .def_property_readonly("de_generations", [](const Cfg& c) { return c.de.generations; });

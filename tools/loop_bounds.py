@@ -43,6 +43,8 @@ OTHER_CONSTANTS = {
 
 # Limits that are variables: (file relative to flight/, variable) -> (bound, where it is checked).
 ARGUMENT_BOUNDS = {
+    ("src/app/payload_codec.hpp", "m.rows()"): ("9 (fixed-size matrix)", "static_assert fixed_small<M>()"),
+    ("src/app/payload_codec.hpp", "m.cols()"): ("9 (fixed-size matrix)", "static_assert fixed_small<M>()"),
     ("src/app/pipeline.cpp", "m.rows()"): ("6 (a Mat6, fixed size)", "the matrix type"),
     ("src/app/pipeline.cpp", "m.cols()"): ("6 (a Mat6, fixed size)", "the matrix type"),
     ("src/app/pipeline.cpp", "n"): ("the bytes of this receive() call (`round <= n`)",

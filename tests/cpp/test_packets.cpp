@@ -140,7 +140,7 @@ TEST(SpacePacket, EncodeVerifyAndRefuse) {
 }
 
 TEST(PacketFramer, AnySplitGivesTheSamePackets) {
-  const auto s = cat({tc(0x010, 0, 124), tc(0x020, 0, 16 + 64 * 40), tc(0x011, 0, 0), tc(0x012, 0, 1)});
+  const auto s = cat({tc(0x010, 0, 132), tc(0x020, 0, 16 + 64 * 40), tc(0x011, 0, 0), tc(0x012, 0, 1)});
   for (std::size_t piece : {std::size_t(1), std::size_t(3), std::size_t(7), std::size_t(100), s.size()}) {
     static PacketFramer f;
     f.reset();

@@ -7,6 +7,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "stereonav/app/pipeline.hpp"
@@ -67,6 +69,7 @@ Bytes configure_payload(const Formation& s) {
   for (int i = 0; i < 3; ++i) put_f64(b + 104 + 8 * i, c.r_camera_C(i));
   put_u32(b + 128, c.bearing_iterations);
   put_u8(b + 132, static_cast<std::uint8_t>(c.stereo_model));
+  put_u8(b + 133, static_cast<std::uint8_t>(c.dynamics));
   for (int i = 0; i < 6; ++i) put_f64(b + 136 + 8 * i, s.x0(i));
   int k = 0;
   for (int i = 0; i < 6; ++i)
@@ -155,8 +158,14 @@ std::vector<const std::uint8_t*> estimates(const Sink& sink) {
 
 }  // namespace
 
-TEST(PipelineFilter, EstimatesEqualTheDirectFilterAndResetRestartsIt) {
-  const Formation s;
+// Every step-2 model and every dynamics model of FILTER_CONFIGURE (bytes 132 and 133): the paper's
+// defaults, the formation presets' (disparity, two-body + J2) and the remaining pair.
+class PipelineFilterModels : public ::testing::TestWithParam<std::pair<StereoModel, RelativeDynamics>> {};
+
+TEST_P(PipelineFilterModels, EstimatesEqualTheDirectFilterAndResetRestartsIt) {
+  Formation s;
+  s.cfg.stereo_model = GetParam().first;
+  s.cfg.dynamics = GetParam().second;
   const std::vector<Ref> ref = reference(s);
   ASSERT_EQ(ref[5].sb, Status::kRejected);  // the outlier is gated ...
   ASSERT_EQ(ref[6].sb, Status::kOk);        // ... and the filter goes on
@@ -183,6 +192,19 @@ TEST(PipelineFilter, EstimatesEqualTheDirectFilterAndResetRestartsIt) {
   EXPECT_EQ(p.counters().frames_ok, 2u * good);
 }
 
+std::string models_name(const ::testing::TestParamInfo<std::pair<StereoModel, RelativeDynamics>>& info) {
+  static const char* const kStereo[] = {"Decorrelated", "Independent", "Disparity"};
+  static const char* const kDynamics[] = {"Eq4", "TwoBody", "TwoBodyJ2"};
+  return std::string(kStereo[static_cast<int>(info.param.first)]) + kDynamics[static_cast<int>(info.param.second)];
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    StereoAndDynamicsModels, PipelineFilterModels,
+    ::testing::Values(std::make_pair(StereoModel::kDecorrelated, RelativeDynamics::kLinearEq4),
+                      std::make_pair(StereoModel::kDisparity, RelativeDynamics::kTwoBodyJ2),
+                      std::make_pair(StereoModel::kIndependent, RelativeDynamics::kTwoBody)),
+    models_name);
+
 TEST(PipelineFilter, BadPacketsAndCommandsAreAnsweredByEventsAndTheEstimateIsKept) {
   const Formation s;
   const std::vector<Ref> ref = reference(s);
@@ -201,6 +223,9 @@ TEST(PipelineFilter, BadPacketsAndCommandsAreAnsweredByEventsAndTheEstimateIsKep
   Bytes badp0 = configure_payload(s);
   put_f64(badp0.data() + 184, -1.0);  // P0(0,0) < 0: not positive definite
   add(packet(kCfgApid, 1, badp0), EventCode::kConfigRejected);
+  Bytes baddyn = configure_payload(s);
+  put_u8(baddyn.data() + 133, 3);  // no such dynamics model
+  add(packet(kCfgApid, 1, baddyn), EventCode::kConfigRejected);
   Bytes badlen = configure_payload(s);
   badlen.pop_back();
   add(packet(kCfgApid, 2, badlen), EventCode::kBadLength);

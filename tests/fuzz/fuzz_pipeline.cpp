@@ -53,6 +53,10 @@ Bytes good_configure(FuzzInput& in, std::uint16_t seq) {
   if (in.coin(3)) put_u8(p.data() + 34, 0);             // no tracker prior
   if (in.coin(3)) put_u8(p.data() + 35, in.in(1, 4));   // K
   if (in.coin(3)) put_u32(p.data() + 36, in.in(3, 8));  // sample size
+  if (in.coin(3)) {                                      // the cost bounds
+    put_u16(p.data() + 122, static_cast<std::uint16_t>(in.in(6, 256)));
+    put_f64(p.data() + 124, in.uniform(0.0, 1.0));
+  }
   return tc_packet(0x010, seq, p);
 }
 
@@ -60,14 +64,14 @@ Bytes bad_configure(FuzzInput& in, std::uint16_t seq) {
   Bytes p = configure_payload(bench::debris_camera(), 1);
   const std::size_t edits = in.in(1, 4);
   for (std::size_t e = 0; e < edits; ++e) {
-    const std::size_t field = in.u8() % 22;
-    static const std::size_t f64_off[] = {0, 8, 16, 24, 56, 64, 72, 80, 88, 104, 112};
+    const std::size_t field = in.u8() % 23;
+    static const std::size_t f64_off[] = {0, 8, 16, 24, 56, 64, 72, 80, 88, 104, 112, 124};
     static const std::size_t u32_off[] = {36, 40, 44, 48, 52};
     static const std::size_t u8_off[] = {32, 33, 34, 35};
-    if (field < 11) put_f64(p.data() + f64_off[field], in.value(-10.0, 1e4));
-    else if (field < 16) put_u32(p.data() + u32_off[field - 11], in.coin(2) ? in.u32() : in.in(0, 2000));
-    else if (field < 20) put_u8(p.data() + u8_off[field - 16], in.u8());
-    else if (field < 21) put_u16(p.data() + 120, static_cast<std::uint16_t>(in.u32()));
+    if (field < 12) put_f64(p.data() + f64_off[field], in.value(-10.0, 1e4));
+    else if (field < 17) put_u32(p.data() + u32_off[field - 12], in.coin(2) ? in.u32() : in.in(0, 2000));
+    else if (field < 21) put_u8(p.data() + u8_off[field - 17], in.u8());
+    else if (field < 22) put_u16(p.data() + (in.coin(2) ? 120 : 122), static_cast<std::uint16_t>(in.u32()));
     else put_u64(p.data() + 96, in.u64());
   }
   return tc_packet(0x010, seq, p);

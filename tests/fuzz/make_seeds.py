@@ -37,8 +37,8 @@ def configure(seed: int = 5) -> bytes:
     p = struct.pack(">dddd", 6909.0, 1024.0, 1024.0, 0.3)
     p += bytes([0, 1, 1, 1]) + struct.pack(">IIIII", 3, 500, 6, 20, 40)
     p += struct.pack(">ddddd", 0.999, 0.4, 0.1, 0.7, 0.9) + struct.pack(">Q", seed)
-    p += struct.pack(">dd", 0.1, 3.0) + struct.pack(">HH", 0, 0)
-    assert len(p) == 124
+    p += struct.pack(">dd", 0.1, 3.0) + struct.pack(">HH", 0, 80) + struct.pack(">d", 0.75)
+    assert len(p) == 132
     return tc(0x010, 0, p)
 
 

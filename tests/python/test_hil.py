@@ -82,7 +82,9 @@ def test_inproc_pipeline_equals_track_sequence(scenario, stream):
     ecfg = fl.EstimatorConfig(method=c.method, sample_size=c.sample_size, max_iterations=c.max_iterations,
                               confidence=c.confidence, inlier_threshold_px=c.inlier_threshold_px,
                               pixel_sigma_px=c.pixel_sigma_px, de_population=c.de_population,
-                              de_generations=c.de_generations, de_F=c.de_F, de_CR=c.de_CR, seed=c.seed)
+                              de_generations=c.de_generations, de_F=c.de_F, de_CR=c.de_CR, seed=c.seed,
+                              min_inlier_ratio=c.min_inlier_ratio, max_points=c.max_points or 256)
+    assert c.min_inlier_ratio == 0.75 and c.max_points == 80  # the debris preset's cost bounds travel in CONFIGURE
     tcfg = fl.TrackerConfig(dt_s=c.dt_s, key_frame_spacing=c.key_frame_spacing)
     p = scenario.padded
     ref = fl.track_sequence(fl.StereoCamera(c.focal_px, c.cx_px, c.cy_px, c.baseline_m), ecfg, tcfg, p["uvL_t"],

@@ -17,15 +17,24 @@ template <typename S>
 Vec3<S> get_vec3(const std::uint8_t* p) {
   return Vec3<S>(static_cast<S>(get_f64(p)), static_cast<S>(get_f64(p + 8)), static_cast<S>(get_f64(p + 16)));
 }
+/// The codec's loops run rows() x cols() times: only fixed-size matrices of at most 9 x 9 (the
+/// packets carry 3-vectors, 3x3 attitudes, 6-vectors and 6x6 covariances), checked at compile time.
+template <typename M>
+constexpr bool fixed_small() {
+  return M::RowsAtCompileTime > 0 && M::ColsAtCompileTime > 0 && M::RowsAtCompileTime <= 9 &&
+         M::ColsAtCompileTime <= 9;
+}
 /// A fixed-size matrix (or vector) as rows() x cols() f64, row by row.
 template <typename M>
 void put_dense(std::uint8_t* p, const M& m) {
+  static_assert(fixed_small<M>(), "fixed-size, at most 9 x 9");
   for (int i = 0; i < m.rows(); ++i)
     for (int j = 0; j < m.cols(); ++j) put_f64(p + 8 * (m.cols() * i + j), static_cast<double>(m(i, j)));
 }
 /// Read a fixed-size matrix (or vector) written by put_dense.
 template <typename M>
 void get_dense(const std::uint8_t* p, M& m) {
+  static_assert(fixed_small<M>(), "fixed-size, at most 9 x 9");
   for (int i = 0; i < m.rows(); ++i)
     for (int j = 0; j < m.cols(); ++j)
       m(i, j) = static_cast<typename M::Scalar>(get_f64(p + 8 * (m.cols() * i + j)));
@@ -33,6 +42,7 @@ void get_dense(const std::uint8_t* p, M& m) {
 /// Upper triangle of a symmetric N x N matrix, row by row: N (N + 1) / 2 f64.
 template <typename M>
 void put_upper(std::uint8_t* p, const M& m) {
+  static_assert(fixed_small<M>(), "fixed-size, at most 9 x 9");
   int k = 0;
   for (int i = 0; i < m.rows(); ++i)
     for (int j = i; j < m.cols(); ++j) put_f64(p + 8 * k++, static_cast<double>(m(i, j)));
@@ -40,6 +50,7 @@ void put_upper(std::uint8_t* p, const M& m) {
 /// The symmetric matrix of an upper triangle written by put_upper.
 template <typename M>
 void get_upper(const std::uint8_t* p, M& m) {
+  static_assert(fixed_small<M>(), "fixed-size, at most 9 x 9");
   int k = 0;
   for (int i = 0; i < m.rows(); ++i)
     for (int j = i; j < m.cols(); ++j) {

@@ -195,6 +195,11 @@ void Pipeline<S>::tc_configure(const PrimaryHeader& h, const std::uint8_t* p) {
   t.dt_s = static_cast<S>(get_f64(p + 104));
   t.min_increment_snr = static_cast<S>(get_f64(p + 112));
   const std::uint16_t hk_period = get_u16(p + 120);
+  // The cost bounds (docs/robustness.md, "Worst-case cost"): point budget (0 = none) and the
+  // inlier share the RANSAC iteration cap is sized for.
+  const std::uint16_t max_points = get_u16(p + 122);
+  e.max_points = max_points == 0 ? static_cast<std::uint32_t>(cap::kMaxLandmarks) : max_points;
+  e.min_inlier_ratio = static_cast<S>(get_f64(p + 124));
   e.method = method == 1 ? EstimatorMethod::kPaper : EstimatorMethod::kFast;
   e.refinement = refinement == 0 ? Refinement::kWeighted : Refinement::kBundle;
 

@@ -37,8 +37,10 @@ void Pipeline<S>::tc_filter_configure(const PrimaryHeader& h, const std::uint8_t
   c.max_depth_rel_sigma = static_cast<S>(get_f64(p + 96));
   c.r_camera_C = get_vec3<S>(p + 104);
   c.bearing_iterations = get_u32(p + 128);
-  const std::uint8_t model = get_u8(p + 132);
-  c.stereo_model = model == 1 ? StereoModel::kIndependent : StereoModel::kDecorrelated;
+  const std::uint8_t model = get_u8(p + 132);     // StereoModel: 0 decorrelated, 1 independent, 2 disparity
+  const std::uint8_t dynamics = get_u8(p + 133);  // RelativeDynamics: 0 eq 4, 1 two-body, 2 two-body + J2
+  if (model <= 2) c.stereo_model = static_cast<StereoModel>(model);
+  if (dynamics <= 2) c.dynamics = static_cast<RelativeDynamics>(dynamics);  // j2, r_earth_m: flight defaults
   FilterInit in;
   get_dense(p + 136, in.x0);
   get_upper(p + 184, in.P0);
@@ -50,7 +52,7 @@ void Pipeline<S>::tc_filter_configure(const PrimaryHeader& h, const std::uint8_t
   Status why = c.camera.validate();
   if (!ok(why)) {
     part = 1;
-  } else if (model > 1 || get_u8(p + 133) != 0 || get_u16(p + 134) != 0) {  // model and reserved bytes
+  } else if (model > 2 || dynamics > 2 || get_u16(p + 134) != 0) {  // the two models and the reserved bytes
     part = 2;
     why = Status::kInvalidArgument;
   } else if (!ok(why = filter_rx_.configure(c))) {

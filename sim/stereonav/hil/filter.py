@@ -73,7 +73,8 @@ def load_filter_scenario(name: str, frames: int, *, seed: int | None = None) -> 
                       v_chief_N=np.asarray(vc0, float), dcm_CN=dcm, pixel_sigma_px=float(cam["pixel_noise_px"]),
                       match_sigma_px=float(cam["matching_noise_px"]),
                       accel_psd=float(f["process_noise_mps2"]) ** 2 * dt,  # as formation.filter_config
-                      stereo_model=str(f.get("stereo_model", "decorrelated")))
+                      stereo_model=str(f.get("stereo_model", "decorrelated")),
+                      dynamics=str(f.get("dynamics", "eq4")))
     ref = {"cfg": cfg, "x0": x0, "P0": P0, "rc0": np.asarray(rc0, float), "vc0": np.asarray(vc0, float)}
     return FilterScenario(name, fc, np.asarray(truth.t, float), left, right, x_true,
                           dcm, ref)

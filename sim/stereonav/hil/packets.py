@@ -35,7 +35,7 @@ EVENTS = {"BOOT": 1, "CONFIGURED": 2, "CONFIG_REJECTED": 3, "RESET_DONE": 4, "MO
 EVENT_NAME = {v: k for k, v in EVENTS.items()}
 STAGES = ("decode", "estimate", "track", "encode", "frame")
 
-_CONFIGURE = struct.Struct(">ddddBBBBIIIIIdddddQddHH")  # 124 bytes
+_CONFIGURE = struct.Struct(">ddddBBBBIIIIIdddddQddHHd")  # 132 bytes
 _FRAME_HEADER = struct.Struct(">IdHH")                  # 16 bytes, then 64 per landmark
 _EVENT = struct.Struct(">HBBHHI")                       # 12
 _HK = struct.Struct(">BBBBIIIIIIIHH")                   # 36
@@ -51,7 +51,7 @@ _FILTER_CONFIGURE = struct.Struct(">13d3dIBBH6d21d3d3d9d")  # 472
 _FILTER_FRAME = struct.Struct(">IdBBH4d")                      # 48
 _FILTER_EST_HEAD = struct.Struct(">IdBBBBBBBBIIIIIdd")         # 56, then 33 f64
 assert _FILTER_CONFIGURE.size == 472 and _FILTER_FRAME.size == 48 and _FILTER_EST_HEAD.size == 56
-assert _CONFIGURE.size == 124 and _EVENT.size == 12 and _HK.size == 36 and _EST_HEAD.size == 36
+assert _CONFIGURE.size == 132 and _EVENT.size == 12 and _HK.size == 36 and _EST_HEAD.size == 36
 
 
 def crc16_ccitt(data: bytes) -> int:
@@ -84,6 +84,8 @@ class FswConfig:
     dt_s: float = 0.1
     min_increment_snr: float = 3.0
     hk_period_frames: int = 0
+    max_points: int = 0  # per-frame point budget; 0: none (kMaxLandmarks)
+    min_inlier_ratio: float = 0.0  # RANSAC iteration cap sized for this inlier share; 0: max_iterations
 
     def payload(self) -> bytes:
         method = {"fast": 0, "paper": 1}[self.method]
@@ -92,7 +94,8 @@ class FswConfig:
                                int(bool(self.tracker_prior)), self.key_frame_spacing, self.sample_size,
                                self.max_iterations, self.min_inliers, self.de_population, self.de_generations,
                                self.confidence, self.inlier_threshold_px, self.pixel_sigma_px, self.de_F, self.de_CR,
-                               self.seed, self.dt_s, self.min_increment_snr, self.hk_period_frames, 0)
+                               self.seed, self.dt_s, self.min_increment_snr, self.hk_period_frames,
+                               self.max_points, self.min_inlier_ratio)
 
 
 def space_packet(apid: int, seq: int, payload: bytes, *, packet_type: PacketType = PacketType.TC,
@@ -176,6 +179,7 @@ class FilterConfig:
     r_camera_C: tuple = (0.0, 0.0, 0.0)
     bearing_iterations: int = 5
     stereo_model: str = "decorrelated"
+    dynamics: str = "eq4"
 
     def payload(self) -> bytes:
         P = np.asarray(self.P0, dtype=np.float64).reshape(6, 6)
@@ -183,7 +187,8 @@ class FilterConfig:
             self.focal_px, self.cx_px, self.cy_px, self.baseline_m, self.pixel_sigma_px, self.match_sigma_px,
             self.accel_psd, self.mu, self.max_substep_s, self.gate_bearing_chi2, self.gate_depth_chi2,
             self.gate_stereo_chi2, self.max_depth_rel_sigma, *map(float, self.r_camera_C), int(self.bearing_iterations),
-            {"decorrelated": 0, "independent": 1}[self.stereo_model], 0, 0,
+            {"decorrelated": 0, "independent": 1, "disparity": 2}[self.stereo_model],
+            {"eq4": 0, "two_body": 1, "two_body_j2": 2}[self.dynamics], 0,
             *map(float, np.asarray(self.x0, float).reshape(6)), *map(float, P[np.triu_indices(6)]),
             *map(float, np.asarray(self.r_chief_N, float).reshape(3)),
             *map(float, np.asarray(self.v_chief_N, float).reshape(3)),

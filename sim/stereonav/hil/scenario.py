@@ -28,6 +28,11 @@ class Scenario:
     padded: dict            # the padded arrays for stereonav.flight.track_sequence (tests)
 
 
+def _point_budget(max_points: int) -> int:
+    """CONFIGURE's max_points field: the preset's budget, 0 for none (kMaxLandmarks = 256 rows)."""
+    return 0 if max_points >= 256 else max_points
+
+
 def load_scenario(name: str, frames: int, *, seed: int | None = None, method: str | None = None,
                   hk_period_frames: int = 0) -> Scenario:
     """The first ``frames`` frames of preset ``name`` as a HIL scenario (module docstring)."""
@@ -57,7 +62,9 @@ def load_scenario(name: str, frames: int, *, seed: int | None = None, method: st
                     pixel_sigma_px=float(cam.get("pixel_noise_px", 0.1)) or 0.1,
                     de_population=int(est.get("de_population", 30)), de_generations=int(est.get("de_generations", 100)),
                     de_F=float(est.get("de_F", 0.7)), de_CR=float(est.get("de_CR", 0.9)), seed=int(seeds["estimator"]),
-                    dt_s=float(preset["scenario"]["dt_s"]), hk_period_frames=int(hk_period_frames))
+                    dt_s=float(preset["scenario"]["dt_s"]), hk_period_frames=int(hk_period_frames),
+                    max_points=_point_budget(int(est.get("max_points", 256))),
+                    min_inlier_ratio=float(est.get("min_inlier_ratio", 0.0)))
     rows = []
     for i in range(fp.count.size):
         n = int(fp.count[i])

@@ -91,7 +91,8 @@ def estimator_config(preset: dict, method: str, seed: int, **extra):
               confidence=float(e.get("confidence", 0.999)), inlier_threshold_px=float(e.get("inlier_threshold_px", 0.5)),
               pixel_sigma_px=float(preset["camera"].get("pixel_noise_px", 0.1)) or 0.1,
               de_population=int(e.get("de_population", 30)), de_generations=int(e.get("de_generations", 100)),
-              de_F=float(e.get("de_F", 0.7)), de_CR=float(e.get("de_CR", 0.9)), seed=int(seed))
+              de_F=float(e.get("de_F", 0.7)), de_CR=float(e.get("de_CR", 0.9)), seed=int(seed),
+              min_inlier_ratio=float(e.get("min_inlier_ratio", 0.0)), max_points=int(e.get("max_points", 256)))
     kw.update(extra)
     return fl.EstimatorConfig(**kw)
 

@@ -56,6 +56,8 @@ inline Bytes configure_payload(const StereoCamera<double>& cam, std::uint64_t se
   io::put_f64(b + 104, 0.1);
   io::put_f64(b + 112, 3.0);
   io::put_u16(b + 120, hk_period);
+  io::put_u16(b + 122, 0);    // no point budget
+  io::put_f64(b + 124, 0.0);  // RANSAC cap = max_iterations
   return p;
 }
 

@@ -77,7 +77,7 @@ constexpr std::uint16_t kNoApid = 0x7FF;           //!< "no packet" in an event'
 constexpr std::uint16_t kNoSeq = 0xFFFF;           //!< "no packet" in an event's sequence field
 
 // ---- Payload sizes [bytes] (user data; the CRC follows) ----
-constexpr std::size_t kConfigurePayload = 124;
+constexpr std::size_t kConfigurePayload = 132;
 constexpr std::size_t kResetPayload = 0;
 constexpr std::size_t kSetModePayload = 1;
 constexpr std::size_t kRequestHkPayload = 0;
