@@ -10,15 +10,20 @@ def _names(path: Path, pattern: str) -> set[str]:
 
 
 def test_every_catalogue_case_is_documented_and_tested():
-    # The flight entry points' cases and the packet-interface cases (issue 10) live in two files.
+    # The cases (issue 10) live in tests/cpp/test_bad_input_*.cpp: the core's entry points, the
+    # filter and mono pose, the packet interface.
+    files = sorted((ROOT / "tests/cpp").glob("test_bad_input_*.cpp"))
+    assert {f.name for f in files} >= {"test_bad_input_catalogue.cpp", "test_bad_input_filter_mono.cpp",
+                                       "test_bad_input_packets.cpp"}
     tested = set()
-    for f in ("test_bad_input_catalogue.cpp", "test_bad_input_packets.cpp"):
-        tested |= _names(ROOT / "tests/cpp" / f, r"^TEST\(BadInput, (\w+)\)")
+    for f in files:
+        tested |= _names(f, r"^TEST\(BadInput, (\w+)\)")
     documented = _names(ROOT / "docs/robustness.md", r"^\| `(\w+)` \|")
     cm = (ROOT / "tests/fuzz/CMakeLists.txt").read_text()
     harnesses = re.search(r"set\(STEREONAV_FUZZ_HARNESSES ([^)]*)\)", cm).group(1).split()
     documented -= set(harnesses)  # the fuzzing table's harness rows
-    assert len(tested) >= 45
+    assert len(tested) >= 75
+    assert {n for n in tested if n.startswith("Filter")} and {n for n in tested if n.startswith("Mono")}
     assert {n for n in tested if n.startswith("Packet")} >= {
         "PacketTooShortForItsApid", "PacketTooLongForItsApid", "PacketLengthFieldBeyondTheBuffer", "PacketBadCrc",
         "PacketUnknownApid", "PacketTruncatedStream", "PacketOversize", "PacketGarbageBetweenPackets",
