@@ -10,16 +10,13 @@
 
 #include "stereonav/estimation/motion_estimator.hpp"
 #include "support/synthetic_pairs.hpp"
+#include "support/driver_args.hpp"
 
 using namespace stereonav;
 
 int main(int argc, char** argv) {
-  if (argc < 5) {
-    std::fprintf(stderr, "usage: %s fast|paper RANGE_M W PAIRS [LANDMARKS [NP G G_REFINE N]]\n", argv[0]);
-    return 2;
-  }
   EstimatorConfig<double> cfg;
-  cfg.method = std::strcmp(argv[1], "paper") == 0 ? EstimatorMethod::kPaper : EstimatorMethod::kFast;
+  if (!bench::parse_driver_args(argc, argv, 5, "fast|paper RANGE_M W PAIRS [LANDMARKS [NP G G_REFINE N]]", cfg)) return 2;
   const double range = std::atof(argv[2]), w = std::atof(argv[3]);
   const int pairs = std::atoi(argv[4]);
   const std::size_t landmarks = argc > 5 ? static_cast<std::size_t>(std::atoi(argv[5])) : 60;

@@ -25,6 +25,7 @@
 #include "stereonav/platform/cycles.hpp"
 #include "stereonav/platform/stage_profile.hpp"
 #include "support/synthetic_pairs.hpp"
+#include "support/driver_args.hpp"
 
 #if defined(__x86_64__) && defined(__has_include)
 #if __has_include(<valgrind/callgrind.h>)
@@ -122,17 +123,8 @@ void filter_pixels(Prng& rng, int k, Vec2<double>& l, Vec2<double>& r) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 7) {
-    std::fprintf(stderr, "usage: %s fast|paper RANGE_M W PAIRS LANDMARKS STAGE\n", argv[0]);
-    return 2;
-  }
   EstimatorConfig<double> cfg;
-  if (std::strcmp(argv[1], "paper") == 0) {
-    cfg.method = EstimatorMethod::kPaper;
-  } else if (std::strcmp(argv[1], "fast") != 0) {
-    std::fprintf(stderr, "unknown method '%s' (fast|paper)\n", argv[1]);
-    return 2;
-  }
+  if (!bench::parse_driver_args(argc, argv, 7, "fast|paper RANGE_M W PAIRS LANDMARKS STAGE", cfg)) return 2;
   const double range = std::atof(argv[2]), w = std::atof(argv[3]);
   const int pairs = std::atoi(argv[4]);
   const int landmarks = std::atoi(argv[5]);

@@ -24,6 +24,7 @@
 #include "stereonav/config/capacities.hpp"
 #include "stereonav/estimation/motion_estimator.hpp"
 #include "support/synthetic_pairs.hpp"
+#include "support/driver_args.hpp"
 
 #if defined(__x86_64__) && defined(__has_include)
 #if __has_include(<valgrind/callgrind.h>)
@@ -162,17 +163,8 @@ bool make_case(const char* name, Prng& rng, double range_m, bench::PairData& d) 
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 7) {
-    std::fprintf(stderr, "usage: %s fast|paper CASE RANGE_M PAIRS W_MIN BUDGET\n", argv[0]);
-    return 2;
-  }
   EstimatorConfig<double> cfg;
-  if (std::strcmp(argv[1], "paper") == 0) {
-    cfg.method = EstimatorMethod::kPaper;
-  } else if (std::strcmp(argv[1], "fast") != 0) {
-    std::fprintf(stderr, "unknown method '%s' (fast|paper)\n", argv[1]);
-    return 2;
-  }
+  if (!bench::parse_driver_args(argc, argv, 7, "fast|paper CASE RANGE_M PAIRS W_MIN BUDGET", cfg)) return 2;
   const double range = std::atof(argv[3]);
   const int pairs = std::atoi(argv[4]);
   cfg.min_inlier_ratio = std::atof(argv[5]);
