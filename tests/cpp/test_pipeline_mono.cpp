@@ -241,6 +241,11 @@ TEST(PipelineMono, BadInputsAndOtherModeFramesAreAnsweredByEventsAndTheStateIsKe
   Bytes badmarker = mono_configure_payload(s);
   put_f64(badmarker.data() + kMonoConfigureHeaderPayload + 8, std::nan(""));
   add(packet(0x014, 3, badmarker));                              // CONFIG_REJECTED, markers
+  Bytes line = mono_configure_payload(s);
+  for (std::size_t i = 0; i < kN; ++i)
+    for (int j = 0; j < 3; ++j)
+      put_f64(line.data() + kMonoConfigureHeaderPayload + kMonoMarkerBytes * i + 8 * j, j == 0 ? 0.1 * i : 0.0);
+  add(packet(0x014, 5, line));                                   // CONFIG_REJECTED, collinear markers
   Bytes badlen = mono_configure_payload(s);
   badlen.pop_back();
   add(packet(0x014, 4, badlen));                                 // BAD_LENGTH
@@ -256,10 +261,10 @@ TEST(PipelineMono, BadInputsAndOtherModeFramesAreAnsweredByEventsAndTheStateIsKe
   p.end_of_stream();
   const EventCode want[] = {EventCode::kModeMismatch,   EventCode::kModeChanged,    EventCode::kNotConfigured,
                             EventCode::kConfigured,     EventCode::kConfigRejected, EventCode::kConfigRejected,
-                            EventCode::kConfigRejected, EventCode::kBadLength,      EventCode::kFrameRejected,
-                            EventCode::kFrameRejected,  EventCode::kModeMismatch};
-  ASSERT_EQ(sink.tm.size(), 12u);
-  for (std::size_t i = 0; i < 11; ++i) {
+                            EventCode::kConfigRejected, EventCode::kConfigRejected, EventCode::kBadLength,
+                            EventCode::kFrameRejected,  EventCode::kFrameRejected,  EventCode::kModeMismatch};
+  ASSERT_EQ(sink.tm.size(), 13u);
+  for (std::size_t i = 0; i < 12; ++i) {
     ASSERT_EQ(apid_of(sink.tm[i]), static_cast<std::uint16_t>(TmApid::kEvent)) << i;
     EXPECT_EQ(event_code(sink.tm[i]), static_cast<std::uint16_t>(want[i])) << i;
   }
@@ -268,10 +273,12 @@ TEST(PipelineMono, BadInputsAndOtherModeFramesAreAnsweredByEventsAndTheStateIsKe
   EXPECT_EQ(get_u32(payload_of(sink.tm[5]) + 8), 3u);  // dynamics
   EXPECT_EQ(get_u32(payload_of(sink.tm[6]) + 8), 4u);  // markers
   EXPECT_EQ(get_u8(payload_of(sink.tm[6]) + 3), static_cast<std::uint8_t>(Status::kNonFinite));
-  EXPECT_EQ(get_u32(payload_of(sink.tm[8]) + 8), static_cast<std::uint32_t>(kN - 1));
-  EXPECT_EQ(get_u32(payload_of(sink.tm[10]) + 8), static_cast<std::uint32_t>(Mode::kMonoPose));
-  ASSERT_EQ(apid_of(sink.tm[11]), static_cast<std::uint16_t>(TmApid::kMonoEstimate));
-  expect_equal(payload_of(sink.tm[11]), ref[0], priors[0], 0);  // refused commands changed nothing
+  EXPECT_EQ(get_u32(payload_of(sink.tm[7]) + 8), 4u);  // markers on one line
+  EXPECT_EQ(get_u8(payload_of(sink.tm[7]) + 3), static_cast<std::uint8_t>(Status::kDegenerate));
+  EXPECT_EQ(get_u32(payload_of(sink.tm[9]) + 8), static_cast<std::uint32_t>(kN - 1));
+  EXPECT_EQ(get_u32(payload_of(sink.tm[11]) + 8), static_cast<std::uint32_t>(Mode::kMonoPose));
+  ASSERT_EQ(apid_of(sink.tm[12]), static_cast<std::uint16_t>(TmApid::kMonoEstimate));
+  expect_equal(payload_of(sink.tm[12]), ref[0], priors[0], 0);  // refused commands changed nothing
   EXPECT_TRUE(p.mono_configured());
 }
 

@@ -79,6 +79,10 @@ void Pipeline<S>::tc_mono_configure(const PrimaryHeader& h, const std::uint8_t* 
         why = Status::kNonFinite;
         break;
       }
+    if (part == 0 && !markers_span_a_plane<S>(mono_rx_markers_, nullptr, n)) {  // the estimator would refuse it
+      part = 4;
+      why = Status::kDegenerate;
+    }
   }
   if (part != 0) {
     emit_event(EventCode::kConfigRejected, Severity::kError, why, h.apid, h.seq_count, part);

@@ -117,9 +117,6 @@ Status mono_predict(const RigidBodyParams<S>& params, const RigidBodyState<S>& s
   return Status::kOk;
 }
 
-namespace {
-// True when the used markers span more than a line (paper 001 needs the attitude observable: on
-// one line -- or all at one point -- the rotation about that line does not change a pixel).
 // Farthest marker b from the first used a, then the largest distance of any marker from line ab,
 // both relative to |ab|; the markers' own precision (1e-6) is the tolerance. Bounded by n.
 template <typename S>
@@ -139,7 +136,6 @@ bool markers_span_a_plane(const Vec3<S>* m, const bool* used, std::size_t n) {
     if (used == nullptr || used[i]) off = std::max(off, (m[i] - m[a]).cross(u).norm());
   return off > S(1e-6) * len;
 }
-}  // namespace
 
 template <typename S>
 Status MonoPoseEstimator<S>::configure(const MonoCamera<S>& cam, const Vec3<S>* markers_T, std::size_t n,
@@ -336,6 +332,7 @@ Status MonoPoseEstimator<S>::estimate(const Vec2<S>* uv, const bool* visible, co
                                  const Vec2<S>*, const bool*, std::size_t, S, S&);                             \
   template Status mono_predict<S>(const RigidBodyParams<S>&, const RigidBodyState<S>&, S, std::uint32_t,         \
                                   RigidBodyState<S>&, Vec3<S>&);                                                \
+  template bool markers_span_a_plane<S>(const Vec3<S>*, const bool*, std::size_t);                              \
   template class MonoPoseEstimator<S>;
 
 STEREONAV_MONO_INSTANTIATE(float)

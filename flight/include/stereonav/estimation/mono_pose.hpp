@@ -91,6 +91,13 @@ struct MonoPoseResult {
   bool used_prior = false;
 };
 
+/// True when the markers (those with used[i], or all when used is null) span more than a line:
+/// paper 001 needs the attitude observable, and on one line -- or all at one point -- the rotation
+/// about that line does not change a pixel. MonoPoseEstimator::configure and the pipeline's
+/// MONO_CONFIGURE refuse such a set (kDegenerate).
+template <typename S>
+bool markers_span_a_plane(const Vec3<S>* markers_T, const bool* used, std::size_t n);
+
 /// Centre of mass for a known attitude, least squares over the visible markers (generalises
 /// paper 001 eq 6): substituting eq 3, p_i = r + dcm_TC^T m_i, into eq 4 gives per marker the
 /// two linear equations (u_i - cx)(r_x + q_ix) = f (r_y + q_iy), (v_i - cy)(r_x + q_ix) = f (r_z + q_iz).
