@@ -28,9 +28,12 @@ class Scenario:
     padded: dict            # the padded arrays for stereonav.flight.track_sequence (tests)
 
 
-def _point_budget(max_points: int) -> int:
-    """CONFIGURE's max_points field: the preset's budget, 0 for none (kMaxLandmarks = 256 rows)."""
-    return 0 if max_points >= 256 else max_points
+def _point_budget(est: dict) -> int:
+    """CONFIGURE's max_points field: the preset's budget, 0 for none (the capacity kMaxLandmarks)."""
+    import stereonav.flight as fl
+
+    max_points = int(est.get("max_points", 0))
+    return 0 if max_points >= fl.packet_constants()["max_landmarks"] else max_points
 
 
 def load_scenario(name: str, frames: int, *, seed: int | None = None, method: str | None = None,
@@ -63,7 +66,7 @@ def load_scenario(name: str, frames: int, *, seed: int | None = None, method: st
                     de_population=int(est.get("de_population", 30)), de_generations=int(est.get("de_generations", 100)),
                     de_F=float(est.get("de_F", 0.7)), de_CR=float(est.get("de_CR", 0.9)), seed=int(seeds["estimator"]),
                     dt_s=float(preset["scenario"]["dt_s"]), hk_period_frames=int(hk_period_frames),
-                    max_points=_point_budget(int(est.get("max_points", 256))),
+                    max_points=_point_budget(est),
                     min_inlier_ratio=float(est.get("min_inlier_ratio", 0.0)))
     rows = []
     for i in range(fp.count.size):

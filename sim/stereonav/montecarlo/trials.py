@@ -92,7 +92,9 @@ def estimator_config(preset: dict, method: str, seed: int, **extra):
               pixel_sigma_px=float(preset["camera"].get("pixel_noise_px", 0.1)) or 0.1,
               de_population=int(e.get("de_population", 30)), de_generations=int(e.get("de_generations", 100)),
               de_F=float(e.get("de_F", 0.7)), de_CR=float(e.get("de_CR", 0.9)), seed=int(seed),
-              min_inlier_ratio=float(e.get("min_inlier_ratio", 0.0)), max_points=int(e.get("max_points", 256)))
+              min_inlier_ratio=float(e.get("min_inlier_ratio", 0.0)))
+    if "max_points" in e:  # else the flight default: no budget (cap::kMaxLandmarks)
+        kw["max_points"] = int(e["max_points"])
     kw.update(extra)
     return fl.EstimatorConfig(**kw)
 

@@ -185,7 +185,7 @@ SCHEMA: dict[str, Field] = {
     "estimator.de_F": _f("differential-evolution mutation factor F [-]", default=0.7, gt=0.0, le=2.0),
     "estimator.de_CR": _f("differential-evolution crossover rate CR [-]", default=0.9, ge=0.0, le=1.0),
     "estimator.min_inlier_ratio": _f("lowest inlier share the RANSAC iteration cap is sized for (eq 16); 0: cap = max_iterations [-]", default=0.0, ge=0.0, le=1.0),
-    "estimator.max_points": _i("per-frame point budget: rows beyond it are not used (bounds the cost; docs/robustness.md) [-]", default=256, ge=3, le=256),
+    "estimator.max_points": _i("per-frame point budget: rows beyond it are not used (bounds the cost; docs/robustness.md) [-]", default=256, ge=3, le=256),  # le: cap::kMaxLandmarks (capacities.hpp)
     "filter.initial_position_error_m": _f("1-sigma initial position error per axis [m]", ge=0.0),
     "filter.initial_velocity_error_mps": _f("1-sigma initial velocity error per axis [m/s]", ge=0.0),
     "filter.process_noise_mps2": _f("1-sigma unmodelled acceleration per axis [m/s^2]", ge=0.0),
