@@ -80,7 +80,8 @@ void bind_estimation(py::module_& m) {
              c.refine_iterations = refine_iterations;
              if (refinement == "bundle") c.refinement = Refinement::kBundle;
              else if (refinement == "weighted") c.refinement = Refinement::kWeighted;
-             else throw py::value_error("refinement must be 'bundle' or 'weighted', got '" + refinement + "'");
+             else if (refinement == "profile") c.refinement = Refinement::kProfile;
+             else throw py::value_error("refinement must be 'bundle', 'profile' or 'weighted', got '" + refinement + "'");
              c.bundle_iterations = bundle_iterations;
              c.de.population = de_population;
              c.de.generations = de_generations;
@@ -105,7 +106,7 @@ void bind_estimation(py::module_& m) {
            }),
            py::kw_only(), py::arg("method") = "fast", py::arg("sample_size") = 3, py::arg("max_iterations") = 500,
            py::arg("confidence") = 0.999, py::arg("inlier_threshold_px") = 0.4, py::arg("pixel_sigma_px") = 0.1,
-           py::arg("min_inliers") = 6, py::arg("refine_iterations") = 10, py::arg("refinement") = "bundle",
+           py::arg("min_inliers") = 6, py::arg("refine_iterations") = 2, py::arg("refinement") = "profile",
            py::arg("bundle_iterations") = 2, py::arg("de_population") = 20,
            py::arg("de_generations") = 40, py::arg("de_F") = 0.7, py::arg("de_CR") = 0.9,
            py::arg("de_strategy") = "rand1bin", py::arg("de_refine_generations") = 60,
@@ -123,7 +124,9 @@ void bind_estimation(py::module_& m) {
       .def_readonly("min_inlier_ratio", &Cfg::min_inlier_ratio,
                     "lowest inlier share the RANSAC bound is sized for (0: no cap below max_iterations)")
       .def_readonly("max_points", &Cfg::max_points, "per-frame point budget (rows beyond it are not used)")
-      .def_property_readonly("refinement", [](const Cfg& c) { return c.refinement == Refinement::kBundle ? "bundle" : "weighted"; })
+      .def_property_readonly("refinement", [](const Cfg& c) {
+        return c.refinement == Refinement::kBundle ? "bundle" : c.refinement == Refinement::kProfile ? "profile" : "weighted";
+      })
       .def_property_readonly("de_population", [](const Cfg& c) { return c.de.population; })
       .def_property_readonly("de_generations", [](const Cfg& c) { return c.de.generations; });
 

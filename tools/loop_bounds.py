@@ -62,6 +62,8 @@ ARGUMENT_BOUNDS = {
     ("src/estimation/motion_estimator.cpp", "ninl"): ("kMaxLandmarks", "inlier count <= nvalid_"),
     ("src/estimation/motion_estimator.cpp", "n2"): ("kMaxLandmarks", "inlier count <= nvalid_"),
     ("src/estimation/motion_estimator.cpp", "iters"): ("kMaxRefineIterations", "EstimatorConfig::validate"),
+    ("src/estimation/motion_estimator.cpp", "lins"): ("kMaxRefineIterations",
+                                                      "max(1, refine_iterations) (EstimatorConfig::validate)"),
     ("src/estimation/motion_estimator.cpp", "cfg_.bundle_iterations"): ("kMaxRefineIterations + 1",
                                                                        "EstimatorConfig::validate"),
     ("src/estimation/motion_estimator.cpp", "linearisations"): ("kMaxRefineIterations + 1",

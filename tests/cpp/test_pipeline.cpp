@@ -27,7 +27,7 @@ Bytes configure_payload(const StereoCamera<double>& cam, std::uint64_t seed, std
   put_f64(b + 16, cam.cy_px);
   put_f64(b + 24, cam.baseline_m);
   put_u8(b + 32, 0);  // fast
-  put_u8(b + 33, 1);  // bundle
+  put_u8(b + 33, 2);  // profile (the default)
   put_u8(b + 34, 1);  // tracker prior
   put_u8(b + 35, 1);  // K
   put_u32(b + 36, 3);

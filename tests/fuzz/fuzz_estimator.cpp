@@ -64,7 +64,7 @@ EstimatorConfig<double> config(FuzzInput& in) {
     c.max_iterations = in.in(1, 64);
   }
   c.sample_size = in.in(3, 6);
-  c.refinement = in.coin(3) ? Refinement::kWeighted : Refinement::kBundle;
+  c.refinement = in.coin(3) ? Refinement::kWeighted : in.coin(2) ? Refinement::kBundle : Refinement::kProfile;
   if (in.coin(6)) {  // an out-of-range configuration: must be refused by configure()
     switch (in.u8() % 6) {
       case 0: c.sample_size = in.u32(); break;

@@ -201,10 +201,10 @@ void Pipeline<S>::tc_configure(const PrimaryHeader& h, const std::uint8_t* p) {
   e.max_points = max_points == 0 ? static_cast<std::uint32_t>(cap::kMaxLandmarks) : max_points;
   e.min_inlier_ratio = static_cast<S>(get_f64(p + 124));
   e.method = method == 1 ? EstimatorMethod::kPaper : EstimatorMethod::kFast;
-  e.refinement = refinement == 0 ? Refinement::kWeighted : Refinement::kBundle;
+  e.refinement = refinement == 0 ? Refinement::kWeighted : refinement == 1 ? Refinement::kBundle : Refinement::kProfile;
 
   const Status sc = cam.validate();
-  Status se = (method > 1 || refinement > 1 || prior > 1) ? Status::kInvalidArgument : e.validate();
+  Status se = (method > 1 || refinement > 2 || prior > 1) ? Status::kInvalidArgument : e.validate();
   const Status st = t.validate();
   if (!ok(sc) || !ok(se) || !ok(st)) {
     const std::uint32_t part = !ok(sc) ? 1u : (!ok(se) ? 2u : 3u);

@@ -22,6 +22,35 @@ namespace stereonav {
 namespace {
 constexpr std::uint32_t kMaxLocalOptimisations = 2;  //!< LO-RANSAC steps per call
 constexpr int kRefineRounds = 3;                     //!< re-weight / re-classify rounds
+
+/// One point's terms of the weighted normal matrix with J = [-[l x], I] and a symmetric W:
+/// J^T W J = [[-[l x] W [l x], [l x] W], [., W]], in double (see accumulate()); only the upper
+/// triangles of Htt and Huu are formed (symmetrise() completes them).
+template <typename S>
+[[gnu::always_inline]] inline void accumulate_lever(const Mat3<S>& Ws, const Vec3<S>& ls, Mat3<double>& Htt,
+                                                    Mat3<double>& Htu, Mat3<double>& Huu) {
+  const double l0 = ls(0), l1 = ls(1), l2 = ls(2);
+  double W[3][3];
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) W[i][j] = static_cast<double>(Ws(i, j));
+  double QW[3][3];  // [l x] W
+  for (int j = 0; j < 3; ++j) {
+    QW[0][j] = l1 * W[2][j] - l2 * W[1][j];
+    QW[1][j] = l2 * W[0][j] - l0 * W[2][j];
+    QW[2][j] = l0 * W[1][j] - l1 * W[0][j];
+  }
+  // -( [l x] W [l x] )_ij = -(QW row i) . ([l x] column j); [l x] columns: (0, l2, -l1), (-l2, 0, l0), (l1, -l0, 0)
+  for (int i = 0; i < 3; ++i) {
+    Htt(i, 0) -= QW[i][1] * l2 - QW[i][2] * l1;
+    Htt(i, 1) -= QW[i][2] * l0 - QW[i][0] * l2;
+    Htt(i, 2) -= QW[i][0] * l1 - QW[i][1] * l0;
+    for (int j = 0; j < 3; ++j) {
+      Htu(i, j) += QW[i][j];
+      Huu(i, j) += W[i][j];
+    }
+  }
+}
+
 }  // namespace
 
 template <typename S>
@@ -35,7 +64,8 @@ Status EstimatorConfig<S>::validate() const {
   if (min_inliers < 3 || min_inliers > cap::kMaxLandmarks) return Status::kOutOfRange;
   if (refine_iterations > cap::kMaxRefineIterations) return Status::kOutOfRange;
   if (bundle_iterations > cap::kMaxRefineIterations) return Status::kOutOfRange;
-  if (refinement != Refinement::kWeighted && refinement != Refinement::kBundle) return Status::kInvalidArgument;
+  if (refinement != Refinement::kWeighted && refinement != Refinement::kBundle && refinement != Refinement::kProfile)
+    return Status::kInvalidArgument;
   if (de_refine_generations > cap::kMaxDeGenerations) return Status::kOutOfRange;
   if (!(de_box_rotation_rad > S(0) && de_box_rotation_rad <= S(3))) return Status::kOutOfRange;
   if (!(de_box_translation_m > S(0)) || !is_finite(de_box_translation_m)) return Status::kOutOfRange;
@@ -102,14 +132,17 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
   const std::size_t stride = count > budget ? (count + budget - 1) / budget : 1;
   for (std::size_t j = 0; j < stride && nvalid_ < budget; ++j) {  // stride <= kMaxLandmarks
     for (std::size_t i = j; i < count && nvalid_ < budget; i += stride) {  // count <= kMaxLandmarks
-      Vec3<S> a, b;
-      if (!ok(triangulate_parallel(cam_, uvL_t[i], uvR_t[i], a))) continue;
-      if (!ok(triangulate_parallel(cam_, uvL_t1[i], uvR_t1[i], b))) continue;
+      Vec3<S> a, b;  // the camera was validated by configure()
+      if (!ok(triangulate_parallel_valid_camera(cam_, uvL_t[i], uvR_t[i], a))) continue;
+      if (!ok(triangulate_parallel_valid_camera(cam_, uvL_t1[i], uvR_t1[i], b))) continue;
       p0_[nvalid_] = a;
       p1_[nvalid_] = b;
       if (cfg_.method == EstimatorMethod::kPaper) m1_[nvalid_] = unit_vector(b);  // eq 10 (the DE cost only)
-      cov0_[nvalid_] = triangulation_covariance_unit(cam_, uvL_t[i], uvR_t[i](0));
-      cov1_[nvalid_] = triangulation_covariance_unit(cam_, uvL_t1[i], uvR_t1[i](0));
+      triangulation_covariance_factors(cam_, uvL_t[i], uvR_t[i](0), t0_[nvalid_], h0sq_[nvalid_]);
+      Vec3<S> t1;
+      S h1sq;
+      triangulation_covariance_factors(cam_, uvL_t1[i], uvR_t1[i](0), t1, h1sq);
+      cov1_[nvalid_] = covariance_from_factors(t1, h1sq);
       z0_[nvalid_] = Vec3<S>(uvL_t[i](0), uvL_t[i](1), uvR_t[i](0));
       z1_[nvalid_] = Vec3<S>(uvL_t1[i](0), uvL_t1[i](1), uvR_t1[i](0));
       valid_idx_[nvalid_] = static_cast<std::uint32_t>(i);
@@ -118,12 +151,23 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
   }
 }
 
-// W_i = (A Sigma0_i A^T + Sigma1_i)^-1 for every valid point [px^2/m^2]; a point whose covariance
-// is not positive definite gets W = 0 and so can never be an inlier.
+// The rotated lateral term of Sigma0: A diag(0, 1/2, 1) A^T = a1 a1^T / 2 + a2 a2^T (a1, a2 the
+// columns 1 and 2 of A), the same for every point (stereo_covariance.hpp, factored form).
 template <typename S>
-void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Mat3<S>* W) const {
+Mat3<S> MotionEstimator<S>::lateral_axes(const Mat3<S>& A) const {
+  const Vec3<S> a1 = A.col(1), a2 = A.col(2);
+  return Mat3<S>(S(0.5) * a1 * a1.transpose() + a2 * a2.transpose());
+}
+
+// W_i = (A Sigma0_i A^T + Sigma1_i)^-1 for every valid point [px^2/m^2], with
+// A Sigma0_i A^T = h0sq_i G + a_i a_i^T / 2, G = lateral_axes(A), a_i = A t0_i (stored in a[i]).
+// A point whose covariance is not positive definite gets W = 0 and so can never be an inlier.
+template <typename S>
+void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Mat3<S>* W, Vec3<S>* a) const {
+  const Mat3<S> G = lateral_axes(A);
   for (std::size_t k = 0; k < nvalid_; ++k) {
-    const Mat3<S> M = A * cov0_[k] * A.transpose() + cov1_[k];
+    a[k] = A * t0_[k];
+    const Mat3<S> M = h0sq_[k] * G + S(0.5) * a[k] * a[k].transpose() + cov1_[k];
     if (!inverse_spd3(M, W[k])) W[k].setZero();
   }
 }
@@ -140,7 +184,8 @@ struct MotionEstimator<S>::System {
 
 template <typename S>
 typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& m, const Mat3<S>* W,
-                                                                   const std::uint32_t* idx, std::size_t n) const {
+                                                                   const std::uint32_t* idx, std::size_t n,
+                                                                   const Vec3<S>& pivot) const {
   // The normal matrix is formed in double even in the float build: r_c couples to the rotation
   // as (range / target size)^2, so H's condition number (~1e8 at 20 m for the debris target)
   // exceeds float's precision, and a float H came out indefinite on good pairs (aarch64 and clang
@@ -155,13 +200,9 @@ typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& 
     const Vec3<S> e = p1_[i] - q;
     const Mat3<S>& Wi = W[i];
     const Vec3<S> We = Wi * e;
-    const Mat3<double> Q = skew(Vec3<double>(q.template cast<double>()));
-    const Mat3<double> Wd = Wi.template cast<double>();
-    const Mat3<double> QW = Q * Wd;  // [q x] W  (= -[q x]^T W = J_theta^T W)
-    Htt.noalias() -= QW * Q;         // J_theta^T W J_theta = -[q x] W [q x]
-    Htu += QW;
-    Huu += Wd;
-    gt += q.cross(We);           // J_theta^T W e
+    const Vec3<S> l = q - pivot;  // lever about the pivot (see apply_step)
+    accumulate_lever(Wi, l, Htt, Htu, Huu);
+    gt += l.cross(We);           // J_theta^T W e
     gu += We;
     cost += e.dot(We);
   }
@@ -183,6 +224,14 @@ S MotionEstimator<S>::cost_of(const Model& m, const Mat3<S>* W, const std::uint3
     cost += e.dot(W[idx[k]] * e);
   }
   return cost;
+}
+
+// Mean of the t + 1 points of the listed rows [m]: the pivot of a refinement step.
+template <typename S>
+Vec3<S> MotionEstimator<S>::centroid_t1(const std::uint32_t* idx, std::size_t n) const {
+  Vec3<S> c = Vec3<S>::Zero();
+  for (std::size_t k = 0; k < n; ++k) c += p1_[idx[k]];
+  return n > 0 ? Vec3<S>(c / static_cast<S>(n)) : c;
 }
 
 namespace {
@@ -293,12 +342,13 @@ bool inverse6(const Mat6<double>& H, Mat6<S>& inv) {
 /// Apply a step: sigma <- compose(sigma, dsigma), dsigma = tan(|dtheta|/4) dtheta/|dtheta| (the
 /// MRP of exp(-[dtheta x])), and r_c <- r_c + A^T du.
 template <typename S>
-void apply_step(const Vec6<S>& d, const Mat3<S>& A, Vec3<S>& sigma, Vec3<S>& r_c) {
+void apply_step(const Vec6<S>& d, const Mat3<S>& A, const Vec3<S>& pivot, Vec3<S>& sigma, Vec3<S>& r_c) {
   const Vec3<S> dth = d.template head<3>();
   const S a = dth.norm();
   const Vec3<S> ds = a > S(0) ? Vec3<S>(dth * (std::tan(a / S(4)) / a)) : Vec3<S>::Zero();
   sigma = mrp_compose_unchecked<S>(sigma, ds);
-  r_c += A.transpose() * d.template tail<3>();
+  const Mat3<S> R = dcm_from_mrp(ds);  // exp(-[dtheta x])
+  r_c += A.transpose() * (pivot - R.transpose() * (pivot - d.template tail<3>()));
 }
 
 }  // namespace
@@ -313,9 +363,10 @@ template <typename S>
 bool MotionEstimator<S>::gauss_newton(Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n,
                                       std::uint32_t iters, Mat6<double>* H_out, S tol_sigma2) {
   if (n < 3) return false;
+  const Vec3<S> pivot = centroid_t1(idx, n);
   const S tol = tol_sigma2 * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px;
   Model cur = m;
-  System sys = accumulate(cur, W, idx, n);
+  System sys = accumulate(cur, W, idx, n, pivot);
   Model prev = cur;
   Mat6<double> H_prev = sys.H;
   S cost_prev = sys.cost;
@@ -326,11 +377,11 @@ bool MotionEstimator<S>::gauss_newton(Model& m, const Mat3<S>* W, const std::uin
     H_prev = sys.H;
     cost_prev = sys.cost;
     Vec3<S> s2 = cur.sigma, r2 = cur.r_c;
-    apply_step(d, cur.A, s2, r2);
+    apply_step(d, cur.A, pivot, s2, r2);
     cur = make_model(s2, r2);
     const S step2 = static_cast<S>(d.template cast<double>().dot(sys.H * d.template cast<double>()));
     if (step2 < tol || it + 1 == iters) break;  // converged or out of steps: keep the step
-    sys = accumulate(cur, W, idx, n);
+    sys = accumulate(cur, W, idx, n, pivot);
     if (sys.cost > cost_prev) {  // diverging: back to the previous iterate
       cur = prev;
       sys.H = H_prev;
@@ -339,6 +390,82 @@ bool MotionEstimator<S>::gauss_newton(Model& m, const Mat3<S>* W, const std::uin
   }
   m = cur;
   if (H_out) *H_out = sys.H;
+  return all_finite(m.sigma) && all_finite(m.r_c);
+}
+
+// Gauss-Newton on the landmarks' profile cost sum_i e_i^T M_i(A)^-1 e_i, M_i(A) = A Sigma0_i A^T +
+// Sigma1_i: the two-frame maximum likelihood with the landmarks eliminated (to first order in the
+// pixel noise, the cost the bundle adjustment minimises). The weights are re-formed at every step,
+// and the gradient carries their dependence on the rotation: with y = M^-1 e and z = A Sigma0 A^T y,
+// d(e^T M^-1 e)/d dtheta = 2 (lever x y + z x y) (dM = S0 [dtheta x] - [dtheta x] S0). Without the
+// second term the iteration converges to the fixed point of re-weighting, which is not the minimum:
+// at 40 m its rotation error median was 1.3x the Cramer-Rao bound against 0.9x (docs/results.md §4).
+// The normal matrix is the Gauss-Newton one (J^T M^-1 J). W (out) holds the weights at the result.
+template <typename S>
+bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, bool weights_at_m,
+                                              const std::uint32_t* idx, std::size_t n, std::uint32_t steps,
+                                              Mat6<double>& H_out) {
+  if (n < 3) return false;
+  const Vec3<S> pivot = centroid_t1(idx, n);
+  const S tol = S(1e-4) * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px;
+  const std::uint32_t lins = steps < 1 ? 1u : steps;
+  S cost_prev = S(3.0e38);
+  Model prev = m;
+  for (std::uint32_t it = 0; it < lins; ++it) {  // one linearisation per step (steps <= kMaxRefineIterations)
+    Mat3<double> Htt = Mat3<double>::Zero(), Htu = Mat3<double>::Zero(), Huu = Mat3<double>::Zero();
+    Mat3<double> Ftt = Mat3<double>::Zero(), Ftu = Mat3<double>::Zero(), Fuu = Mat3<double>::Zero();
+    Vec3<S> gt = Vec3<S>::Zero(), gu = Vec3<S>::Zero();
+    S cost = S(0);
+    const Mat3<S> G = lateral_axes(m.A);
+    const bool fresh = it == 0 && weights_at_m;  // the caller's W and a are at m: no re-forming
+    for (std::size_t k = 0; k < n; ++k) {
+      const std::uint32_t i = idx[k];
+      if (!fresh) {
+        a[i] = m.A * t0_[i];
+        if (!inverse_spd3(Mat3<S>(h0sq_[i] * G + S(0.5) * a[i] * a[i].transpose() + cov1_[i]), W[i])) return false;
+      }
+      const Vec3<S> q = m.A * (p0_[i] - m.r_c);
+      const Vec3<S> e = p1_[i] - q;
+      const Vec3<S> y = W[i] * e;
+      const Vec3<S> S0y = h0sq_[i] * (G * y) + S(0.5) * a[i] * a[i].dot(y);  // A Sigma0 A^T y
+      // The gradient's lever is at the fused landmark, A (P* - r_c) - pivot with P* = p0 + Sigma0 A^T y
+      // the two frames' best estimate of the landmark given the motion (so q + S0 y - pivot); the
+      // normal matrix keeps the lever of p0 (a fused lever carries the depth noise of P* into the
+      // curvature: at 80 m it flattened H to rotation sigmas of 0.1-0.4 rad on good pairs).
+      const Vec3<S> l = q - pivot;
+      accumulate_lever(W[i], l, Htt, Htu, Huu);
+      accumulate_lever(W[i], Vec3<S>(l + S0y), Ftt, Ftu, Fuu);
+      gt += Vec3<S>(l + S0y).cross(y);
+      gu += y;
+      cost += e.dot(y);
+    }
+    if (it > 0 && cost > cost_prev) {  // the last step did not descend: back to the previous iterate
+      m = prev;
+      return all_finite(m.sigma) && all_finite(m.r_c);  // H_out is that iterate's normal matrix
+    }
+    Mat6<double> H;
+    H.template topLeftCorner<3, 3>() = Htt;
+    H.template topRightCorner<3, 3>() = Htu;
+    H.template bottomLeftCorner<3, 3>() = Htu.transpose();
+    H.template bottomRightCorner<3, 3>() = Huu;
+    Vec6<S> g;
+    g << gt, gu;
+    Vec6<S> d;
+    if (!solve6(H, g, S(0), d)) return false;
+    H_out.template topLeftCorner<3, 3>() = Ftt;
+    H_out.template topRightCorner<3, 3>() = Ftu;
+    H_out.template bottomLeftCorner<3, 3>() = Ftu.transpose();
+    H_out.template bottomRightCorner<3, 3>() = Fuu;
+    prev = m;
+    cost_prev = cost;
+    Vec3<S> s2 = m.sigma, r2 = m.r_c;
+    apply_step(d, m.A, pivot, s2, r2);
+    m = make_model(s2, r2);
+    const S step2 = static_cast<S>(d.template cast<double>().dot(H * d.template cast<double>()));
+    if (step2 < tol) break;  // converged
+  }
+  // The last step is kept without a new linearisation: H_out is the normal matrix one step (a
+  // fraction of a sigma once converged) before the result.
   return all_finite(m.sigma) && all_finite(m.r_c);
 }
 
@@ -405,6 +532,7 @@ template <typename S>
 bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n,
                                        std::uint32_t max_linearisations, Mat6<double>& H_out) {
   if (n < 3) return false;
+  const Vec3<S> pivot = centroid_t1(idx, n);
   for (std::size_t k = 0; k < n; ++k) ba_p_[k] = p0_[idx[k]];
   constexpr int kMaxDampingTries = 3;  // trial steps per linearisation
   const S tol = S(1e-2) * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px;
@@ -437,7 +565,7 @@ bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::
       const Vec3<double> D1r1 = stereo_dtr(l1, r1);
       const Vec3<double> gp = stereo_dtr(l0, r0) + Ad.transpose() * D1r1;
       const Vec3<double> h = D1r1 - MAUi * gp;
-      const Vec3<double> qd = q.template cast<double>();
+      const Vec3<double> qd = Vec3<S>(q - pivot).template cast<double>();  // lever (apply_step)
       const Mat3<double> Q = skew(qd);
       const Mat3<double> QK = Q * K;
       Htt.noalias() -= QK * Q;  // J K J^T, top-left: -[q x] K [q x]
@@ -448,7 +576,7 @@ bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::
       ba_uinv_[k] = Ui.template cast<S>();
       ba_atm_[k] = AtM.template cast<S>();
       ba_gp_[k] = gp.template cast<S>();
-      ba_q_[k] = q;
+      ba_q_[k] = q - pivot;
     }
     Mat6<double> H;
     H.template topLeftCorner<3, 3>() = Htt;
@@ -467,7 +595,7 @@ bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::
     for (int tr = 0; tr < kMaxDampingTries && !accepted; ++tr) {
       if (!solve6(H, b, lambda, d)) return true;  // keep the current (already consistent) estimate
       Vec3<S> s2 = m.sigma, rc2 = m.r_c;
-      apply_step(d, m.A, s2, rc2);
+      apply_step(d, m.A, pivot, s2, rc2);
       const Model m2 = make_model(s2, rc2);
       const Vec3<S> dth = d.template head<3>(), du = d.template tail<3>();
       S c2 = S(0);
@@ -536,11 +664,12 @@ bool MotionEstimator<S>::hypothesis_fast(const std::uint32_t* sample, std::size_
     const Model tri = make_model(mrp_from_dcm(R), Vec3<S>(-R.transpose() * t));
     if (cost_of(tri, w_prior_, sample, n) < cost_of(prior, w_prior_, sample, n)) start = tri;
   }
-  const System sys = accumulate(start, w_prior_, sample, n);
+  const Vec3<S> pivot = centroid_t1(sample, n);
+  const System sys = accumulate(start, w_prior_, sample, n, pivot);
   Vec6<S> d;
   if (!solve6(sys.H, sys.g, S(1e-9), d)) return false;
   Vec3<S> sigma = start.sigma, r_c = start.r_c;
-  apply_step(d, start.A, sigma, r_c);
+  apply_step(d, start.A, pivot, sigma, r_c);
   out = make_model(sigma, r_c);
   return all_finite(out.sigma) && all_finite(out.r_c);
 }
@@ -674,7 +803,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   if (prior_r_c) pr = *prior_r_c;
   platform::StageTimer t_ransac(profile_, platform::Stage::kRansac);
   const Model prior = make_model(ps, pr);
-  compute_weights(prior.A, w_prior_);
+  compute_weights(prior.A, w_prior_, a_prior_);
 
   // Step 3 of section 3: bounded RANSAC with an adaptive stop. The prior is a hypothesis too: a
   // good one (the last increment of a constant-rate tumble) already sets the adaptive bound.
@@ -752,12 +881,24 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   // With the bundle adjustment to follow, one weighted round is enough to start it.
   const bool bundle = cfg_.method == EstimatorMethod::kFast && cfg_.refinement == Refinement::kBundle;
   const int rounds = bundle ? 1 : kRefineRounds;
+  // The profile refinement re-forms the weights of its points at every step itself; a later round
+  // re-classifies with those (and, for the other points, the round-0 weights: a fraction of a sigma
+  // of rotation away, which moves no outlier across the threshold) instead of a full pass.
+  const bool profile = cfg_.method == EstimatorMethod::kFast && cfg_.refinement == Refinement::kProfile;
+  bool weights_at_m = false;
   for (int round = 0; round < rounds; ++round) {
-    if (round == 0 && close(m.A, prior.A)) {
-      for (std::size_t k = 0; k < nvalid_; ++k) w_exact_[k] = w_prior_[k];
+    if (profile && round > 0) {
+      weights_at_m = false;
+    } else if (round == 0 && close(m.A, prior.A)) {
+      for (std::size_t k = 0; k < nvalid_; ++k) {
+        w_exact_[k] = w_prior_[k];
+        a_exact_[k] = a_prior_[k];
+      }
+      weights_at_m = true;
     } else if (round == 0 || !close(m.A, A_weights)) {
-      compute_weights(m.A, w_exact_);
+      compute_weights(m.A, w_exact_, a_exact_);
       A_weights = m.A;
+      weights_at_m = true;
     }
     ninl = inlier_list(m, w_exact_, cur);
     if (ninl < cfg_.min_inliers) return fail(Status::kNoConsensus);
@@ -770,6 +911,9 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       // (step 3c of section 3 applied to the consensus set).
       okr = cfg_.de_refine_generations == 0 || de_fit(cur, ninl, m, S(0.5), cfg_.de_refine_generations, m);
       have_h = false;
+    } else if (profile) {
+      okr = profile_gauss_newton(m, w_exact_, a_exact_, weights_at_m, cur, ninl, cfg_.refine_iterations, H);
+      have_h = okr;
     } else {
       okr = gauss_newton(m, w_exact_, cur, ninl, cfg_.refine_iterations, &H, bundle ? S(1e-2) : S(1e-4));
       have_h = okr;
@@ -783,7 +927,8 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   // After the loop `prev` holds the inliers the last refinement used (or `cur`, identical, on an
   // early exit); H is that refinement's normal matrix at (or one converged step from) m.
   const std::uint32_t* final_idx = have_h ? prev : cur;
-  if (!have_h) H = accumulate(m, w_exact_, final_idx, ninl).H;
+  const Vec3<S> pivot = centroid_t1(final_idx, ninl);  // the pivot of H's parametrisation
+  if (!have_h) H = accumulate(m, w_exact_, final_idx, ninl, pivot).H;
   // The fast method's last step: a two-frame bundle adjustment on the consensus set, then one
   // re-classification with the weights at its result (a second adjustment if that changed it).
   if (bundle) {
@@ -792,7 +937,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       // full bundle_iterations too: one linearisation from there cost accuracy at 20-80 m.)
       if (!bundle_adjust(m, final_idx, ninl, cfg_.bundle_iterations, H)) return fail(Status::kDegenerate);
       if (!close(m.A, A_weights)) {  // the weights move with the rotation only (see round 0)
-        compute_weights(m.A, w_exact_);
+        compute_weights(m.A, w_exact_, a_exact_);
         A_weights = m.A;
       }
       std::uint32_t* other = (final_idx == sel_) ? sel2_ : sel_;
@@ -809,8 +954,10 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   }
   Mat6<S> Hinv;
   if (!inverse6(H, Hinv)) return fail(Status::kDegenerate);
-  // Covariance of (dtheta, du) -> (dtheta, dr_c) with dr_c = A^T du; times sigma_px^2.
+  // Covariance of (dtheta, du) -> (dtheta, dr_c) with dr_c = A^T (du + [pivot x] dtheta) (the
+  // first order of apply_step); times sigma_px^2.
   Mat6<S> T = Mat6<S>::Identity();
+  T.template bottomLeftCorner<3, 3>() = m.A.transpose() * skew(pivot);
   T.template bottomRightCorner<3, 3>() = m.A.transpose();
   const Mat6<S> cov = T * Hinv * T.transpose() * (cfg_.pixel_sigma_px * cfg_.pixel_sigma_px);
   if (!all_finite(cov) || !all_finite(m.sigma) || !all_finite(m.r_c)) return fail(Status::kDegenerate);

@@ -5,35 +5,13 @@
 
 namespace stereonav {
 
-namespace {
-
-/// Shared input checks of the parallel path: finiteness, working range, disparity sign.
-template <typename S>
-Status check_parallel_input(const StereoCamera<S>& cam, const Vec2<S>& uvl, const Vec2<S>& uvr) {
-  if (!all_finite(uvl) || !all_finite(uvr)) return Status::kNonFinite;
-  const S du = uvl(0) - cam.cx_px;
-  const S dv = uvl(1) - cam.cy_px;
-  const S lim = S(range::kMaxPixelOffsetPx);
-  if (std::abs(du) > lim || std::abs(dv) > lim || std::abs(uvr(0) - cam.cx_px) > lim)
-    return Status::kOutOfRange;
-  const S p = uvl(0) - uvr(0);  // transverse parallax, eq 8
-  if (!(p > S(0))) return Status::kNonPositiveDisparity;
-  if (p < S(range::kMinDisparityPx) || p > S(range::kMaxDisparityPx)) return Status::kOutOfRange;
-  return Status::kOk;
-}
-
-}  // namespace
 
 template <typename S>
 Status triangulate_parallel(const StereoCamera<S>& cam, const Vec2<S>& uv_left,
                             const Vec2<S>& uv_right, Vec3<S>& r_PC_C) {
   const Status cs = cam.validate();
   if (!ok(cs)) return cs;
-  const Status s = check_parallel_input(cam, uv_left, uv_right);
-  if (!ok(s)) return s;
-  const S h = cam.baseline_m / (uv_left(0) - uv_right(0));  // H = B / p, eq 8
-  r_PC_C << h * cam.focal_px, h * (uv_left(0) - cam.cx_px), h * (uv_left(1) - cam.cy_px);  // eq 9
-  return Status::kOk;
+  return triangulate_parallel_valid_camera(cam, uv_left, uv_right, r_PC_C);
 }
 
 template <typename S>

@@ -67,7 +67,7 @@ class FswConfig:
     cy_px: float
     baseline_m: float
     method: str = "fast"
-    refinement: str = "bundle"
+    refinement: str = "profile"
     tracker_prior: bool = True
     key_frame_spacing: int = 1
     sample_size: int = 3
@@ -89,7 +89,7 @@ class FswConfig:
 
     def payload(self) -> bytes:
         method = {"fast": 0, "paper": 1}[self.method]
-        refinement = {"weighted": 0, "bundle": 1}[self.refinement]
+        refinement = {"weighted": 0, "bundle": 1, "profile": 2}[self.refinement]
         return _CONFIGURE.pack(self.focal_px, self.cx_px, self.cy_px, self.baseline_m, method, refinement,
                                int(bool(self.tracker_prior)), self.key_frame_spacing, self.sample_size,
                                self.max_iterations, self.min_inliers, self.de_population, self.de_generations,

@@ -39,7 +39,7 @@ inline Bytes configure_payload(const StereoCamera<double>& cam, std::uint64_t se
   io::put_f64(b + 16, cam.cy_px);
   io::put_f64(b + 24, cam.baseline_m);
   io::put_u8(b + 32, 0);  // fast method
-  io::put_u8(b + 33, 1);  // bundle refinement
+  io::put_u8(b + 33, 2);  // profile refinement (the default)
   io::put_u8(b + 34, 1);  // tracker prior
   io::put_u8(b + 35, 1);  // key-frame spacing K
   io::put_u32(b + 36, 3);    // sample size n

@@ -20,8 +20,9 @@ namespace stereonav {
 
 /// Final refinement on the consensus set of the fast method.
 enum class Refinement : std::uint8_t {
-  kWeighted = 0,  //!< covariance-weighted 3-D residuals (first-order ML), iteratively re-weighted
+  kWeighted = 0,  //!< covariance-weighted 3-D residuals, iteratively re-weighted (a fixed point, not the ML)
   kBundle = 1,    //!< then a two-frame bundle adjustment in pixels, landmarks eliminated (Schur)
+  kProfile = 2,   //!< Gauss-Newton on the landmarks' profile cost (weights and their gradient re-formed each step)
 };
 
 enum class EstimatorMethod : std::uint8_t {
@@ -38,8 +39,10 @@ struct EstimatorConfig {
   S inlier_threshold_px = S(0.4);       //!< [px] on the covariance-weighted residual (see residual_px)
   S pixel_sigma_px = S(0.1);            //!< [px] pixel noise, scales the reported covariance
   std::uint32_t min_inliers = 6;        //!< fewer inliers than this: kNoConsensus
-  std::uint32_t refine_iterations = 10; //!< LM iterations of the fast refinement (<= cap::kMaxRefineIterations)
-  Refinement refinement = Refinement::kBundle;  //!< fast method's final refinement
+  /// Gauss-Newton steps of the fast refinement per re-classification round (<= cap::kMaxRefineIterations;
+  /// kProfile: one linearisation each, weights re-formed; 2 measured: docs/results.md section 1)
+  std::uint32_t refine_iterations = 2;
+  Refinement refinement = Refinement::kProfile;  //!< fast method's final refinement
   /// bundle-adjustment Gauss-Newton steps, one linearisation each; stops earlier once a step is
   /// below 0.1 sigma (<= cap::kMaxRefineIterations; 0: the normal matrix only, no step)
   std::uint32_t bundle_iterations = 2;
@@ -128,11 +131,16 @@ class MotionEstimator {
   struct System;  // weighted normal equations
   void prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, const Vec2<S>* uvL_t1, const Vec2<S>* uvR_t1,
                std::size_t count);
-  void compute_weights(const Mat3<S>& A, Mat3<S>* W) const;
-  System accumulate(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n) const;
+  void compute_weights(const Mat3<S>& A, Mat3<S>* W, Vec3<S>* a) const;
+  Mat3<S> lateral_axes(const Mat3<S>& A) const;
+  System accumulate(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n,
+                    const Vec3<S>& pivot) const;
+  Vec3<S> centroid_t1(const std::uint32_t* idx, std::size_t n) const;
   S cost_of(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n) const;
   bool gauss_newton(Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n, std::uint32_t iters,
                     Mat6<double>* H_out, S tol_sigma2 = S(1e-4));
+  bool profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, bool weights_at_m, const std::uint32_t* idx,
+                            std::size_t n, std::uint32_t steps, Mat6<double>& H_out);
   bool bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, std::uint32_t max_linearisations,
                      Mat6<double>& H_out);
   bool hypothesis_fast(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out);
@@ -166,8 +174,12 @@ class MotionEstimator {
   Mat3<S> ba_atm_[cap::kMaxLandmarks];  //!< A^T D1^T D1: the landmark-motion coupling (Schur)
   Vec3<S> ba_gp_[cap::kMaxLandmarks];
   Vec3<S> ba_q_[cap::kMaxLandmarks];    //!< A (P - r_c) at the linearisation point
-  Mat3<S> cov0_[cap::kMaxLandmarks];
+  // Covariance of the t points in factored form (stereo_covariance.hpp): Sigma0 = h0sq diag(0, 1/2, 1) + t0 t0^T / 2.
+  Vec3<S> t0_[cap::kMaxLandmarks];
+  S h0sq_[cap::kMaxLandmarks];
   Mat3<S> cov1_[cap::kMaxLandmarks];
+  Vec3<S> a_prior_[cap::kMaxLandmarks];  //!< A t0 at the prior rotation (weights w_prior_)
+  Vec3<S> a_exact_[cap::kMaxLandmarks];  //!< A t0 at the rotation of w_exact_
   Mat3<S> w_prior_[cap::kMaxLandmarks];
   Mat3<S> w_exact_[cap::kMaxLandmarks];
   std::uint32_t scratch_[cap::kMaxLandmarks];

@@ -30,6 +30,35 @@ inline Mat3<S> triangulation_covariance_unit(const StereoCamera<S>& cam, const V
   return J * J.transpose();
 }
 
+/// The same covariance in factored form (the parallelogram identity on the u_L and u_R columns of
+/// J, whose sum is (0, B/p, 0) and whose difference t is the depth direction):
+///   Sigma = hsq * diag(0, 1/2, 1) + t t^T / 2,  hsq = (B/p)^2,
+///   t = d(x, y, z)/du_R - d(x, y, z)/du_L = (2 f B/p^2, 2 (u_L - cx) B/p^2 - B/p, 2 (v_L - cy) B/p^2).
+/// The lateral part hsq * diag(0, 1/2, 1) rotates with the camera axes only, so A Sigma A^T costs
+/// one rank-one term per point once the axes' term is formed (MotionEstimator::compute_weights).
+template <typename S>
+inline void triangulation_covariance_factors(const StereoCamera<S>& cam, const Vec2<S>& uv_left, S u_right,
+                                             Vec3<S>& t, S& hsq) {
+  const S p = uv_left(0) - u_right;
+  const S h = cam.baseline_m / p;
+  const S h2 = S(2) * h / p;
+  t << cam.focal_px * h2, (uv_left(0) - cam.cx_px) * h2 - h, (uv_left(1) - cam.cy_px) * h2;
+  hsq = h * h;
+}
+
+/// Sigma from its factors (symmetric 3x3, [m^2] for unit pixel noise).
+template <typename S>
+inline Mat3<S> covariance_from_factors(const Vec3<S>& t, S hsq) {
+  Mat3<S> C;
+  C(0, 0) = S(0.5) * t(0) * t(0);
+  C(0, 1) = C(1, 0) = S(0.5) * t(0) * t(1);
+  C(0, 2) = C(2, 0) = S(0.5) * t(0) * t(2);
+  C(1, 1) = S(0.5) * (t(1) * t(1) + hsq);
+  C(1, 2) = C(2, 1) = S(0.5) * t(1) * t(2);
+  C(2, 2) = S(0.5) * t(2) * t(2) + hsq;
+  return C;
+}
+
 /// Inverse of a symmetric positive-definite 3x3 matrix by the adjugate; false (out untouched)
 /// when it is not positive definite or not finite.
 template <typename S>

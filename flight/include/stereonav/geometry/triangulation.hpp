@@ -2,14 +2,37 @@
 // parallel-stereo fast path (eq 9) and its fixed-point variant.
 #pragma once
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 
+#include "stereonav/config/capacities.hpp"
 #include "stereonav/core/status.hpp"
 #include "stereonav/core/types.hpp"
 #include "stereonav/geometry/stereo_camera.hpp"
 
 namespace stereonav {
+
+/// Eqs 8-9 for a camera the caller has already validated (StereoCamera::validate() == kOk): the
+/// pixel checks of triangulate_parallel -- finite, offsets within range::kMaxPixelOffsetPx,
+/// disparity positive and within [kMinDisparityPx, kMaxDisparityPx] -- then
+/// (x, y, z) = B/p (f, u_L - cx, v_L - cy). Inline, for per-point loops (MotionEstimator::prepare);
+/// r_PC_C is untouched unless kOk.
+template <typename S>
+inline Status triangulate_parallel_valid_camera(const StereoCamera<S>& cam, const Vec2<S>& uvl,
+                                                const Vec2<S>& uvr, Vec3<S>& r_PC_C) {
+  if (!all_finite(uvl) || !all_finite(uvr)) return Status::kNonFinite;
+  const S du = uvl(0) - cam.cx_px;
+  const S dv = uvl(1) - cam.cy_px;
+  const S lim = S(range::kMaxPixelOffsetPx);
+  if (std::abs(du) > lim || std::abs(dv) > lim || std::abs(uvr(0) - cam.cx_px) > lim) return Status::kOutOfRange;
+  const S p = uvl(0) - uvr(0);  // transverse parallax, eq 8
+  if (!(p > S(0))) return Status::kNonPositiveDisparity;
+  if (p < S(range::kMinDisparityPx) || p > S(range::kMaxDisparityPx)) return Status::kOutOfRange;
+  const S h = cam.baseline_m / p;  // H = B / p, eq 8
+  r_PC_C << h * cam.focal_px, h * du, h * dv;  // eq 9
+  return Status::kOk;
+}
 
 /// Parallel-stereo triangulation of one landmark, paper 000 eqs 8-9 in the DESIGN.md section 3
 /// convention: p = u_L - u_R, (x, y, z) = B/p (f, u_L - cx, v_L - cy).
