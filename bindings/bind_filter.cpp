@@ -56,7 +56,7 @@ void bind_filter(py::module_& m) {
                        double accel_psd, double mu, double max_substep_s, double gate_bearing_chi2,
                        double gate_depth_chi2, double gate_stereo_chi2, const std::string& stereo_model,
                        const V3& r_camera_C, std::uint32_t bearing_iterations, double max_depth_rel_sigma,
-                       const std::string& dynamics, double j2, double r_earth_m) {
+                       const std::string& dynamics, double j2, double r_earth_m, std::uint32_t gate_release_after) {
              FCfg c;
              c.camera = camera;
              c.pixel_sigma_px = pixel_sigma_px;
@@ -74,6 +74,7 @@ void bind_filter(py::module_& m) {
              c.dynamics = parse_dynamics(dynamics);
              c.j2 = j2;
              c.r_earth_m = r_earth_m;
+             c.gate_release_after = gate_release_after;
              const Status s = c.validate();
              if (!ok(s))
                throw py::value_error(std::string("RelativeNavFilterConfig: ") + to_string(s) +
@@ -87,20 +88,23 @@ void bind_filter(py::module_& m) {
            py::arg("gate_stereo_chi2") = 16.27, py::arg("stereo_model") = "decorrelated",
            py::arg("r_camera_C") = V3(V3::Zero()), py::arg("bearing_iterations") = 5,
            py::arg("max_depth_rel_sigma") = 0.1, py::arg("dynamics") = "eq4", py::arg("j2") = 1.08262668e-3,
-           py::arg("r_earth_m") = 6378137.0,
+           py::arg("r_earth_m") = 6378137.0, py::arg("gate_release_after") = 3,
            "camera: StereoCamera; sigmas [px] of u_L, v_L and of u_R; accel_psd [m^2/s^3] white-acceleration PSD; "
            "gates: chi-square thresholds (2, 1 and 3 dof); stereo_model: 'decorrelated' (default) or "
            "'independent' (the paper's model) or 'disparity' (step 2 on the pixels: the disparity decorrelated from the bearing); r_camera_C [m]: left camera relative to the chief's reference point; bearing_iterations: "
            "Gauss-Newton iterations of step 1 (iterated EKF, 1..10; 1 = plain EKF); max_depth_rel_sigma: step 2 is "
            "refused (OUT_OF_RANGE) when one frame's depth sigma (eq 3) exceeds this fraction of the estimated depth "
            "(not with 'disparity'); dynamics: the mean's model, 'eq4' (default, the paper's), 'two_body' or "
-           "'two_body_j2' (the nonlinear relative motion, EKF); j2 [-], r_earth_m [m]: the J2 term of 'two_body_j2'.")
+           "'two_body_j2' (the nonlinear relative motion, EKF); j2 [-], r_earth_m [m]: the J2 term of 'two_body_j2'; "
+           "gate_release_after: after this many consecutive rejected measurements of a step, its next one is applied "
+           "without the gate (0 = never; a prediction in the gate's tail is not locked out).")
       .def_readonly("camera", &FCfg::camera)
       .def_readonly("pixel_sigma_px", &FCfg::pixel_sigma_px)
       .def_readonly("match_sigma_px", &FCfg::match_sigma_px)
       .def_readonly("accel_psd", &FCfg::accel_psd)
       .def_property_readonly("stereo_model", [](const FCfg& c) { return std::string(model_name(c.stereo_model)); })
-      .def_property_readonly("dynamics", [](const FCfg& c) { return std::string(dynamics_name(c.dynamics)); });
+      .def_property_readonly("dynamics", [](const FCfg& c) { return std::string(dynamics_name(c.dynamics)); })
+      .def_readonly("gate_release_after", &FCfg::gate_release_after);
 
   py::class_<Flt, std::unique_ptr<Flt>>(
       m, "RelativeNavFilter",
@@ -147,6 +151,7 @@ void bind_filter(py::module_& m) {
                                d["bearing_rejected"] = i.bearing_rejected;
                                d["stereo_accepted"] = i.stereo_accepted;
                                d["stereo_rejected"] = i.stereo_rejected;
+                               d["gate_releases"] = i.gate_releases;
                                return d;
                              })
       .def_static("discrete_model",

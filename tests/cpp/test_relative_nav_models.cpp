@@ -124,3 +124,69 @@ TEST(RelativeNavModels, NonlinearMeanFollowsTheTwoOrbits) {
   bad.j2 = -1.0;
   EXPECT_EQ(bad.validate(), Status::kInvalidArgument);
 }
+
+namespace {
+// Exact pixels of a target at r_C (camera attitude = identity, so C = N).
+void exact_pixels(const RelativeNavConfig<double>& c, const Vec3<double>& r, Vec2<double>& l, Vec2<double>& rr) {
+  const double f = c.camera.focal_px;
+  l << c.camera.cx_px + f * r(1) / r(0), c.camera.cy_px + f * r(2) / r(0);
+  rr << c.camera.cx_px + f * (r(1) - c.camera.baseline_m) / r(0), l(1);
+}
+}  // namespace
+
+TEST(RelativeNavModels, IteratedStepsGateOnTheirLastLinearisation) {
+  // 100 m, the 7 m prior 20 m too far (2.9 sigma: a draw of 1 in 270). The disparity's NIS at the
+  // prior is (x_prior / x)^2 (20 / 7)^2 = 11.8, above the 99.9 % gate of 10.83, only because 1/x is
+  // curved; at the converged iterate it is the prior's own (20 / 7)^2 = 8.2 and the frame is used.
+  const RelativeNavConfig<double> c = config(StereoModel::kDisparity);
+  const Vec3<double> r(100.0, 2.0, -1.0);
+  Vec6<double> x0;
+  x0 << r(0) + 20.0, r(1), r(2), 0.0, 0.0, 0.0;
+  RelativeNavFilter<double> f = started(c, x0, 7.0, 0.2);
+  Vec2<double> l, rr;
+  exact_pixels(c, r, l, rr);
+  ASSERT_EQ(f.update_bearing(l), Status::kOk);
+  ASSERT_EQ(f.update_stereo(l, rr), Status::kOk);
+  EXPECT_NEAR(f.info().nis_stereo, (20.0 / 7.0) * (20.0 / 7.0), 0.5);
+  EXPECT_LT((f.x().head<3>() - r).norm(), 0.1);  // exact pixels: the depth is found
+  EXPECT_LT(f.P()(0, 0), 1.0);
+}
+
+TEST(RelativeNavModels, GateLockOutIsReleased) {
+  // 100 m, the initial velocity 0.7 m/s off in both lateral axes (3.5 sigma each): frame 0 fixes the
+  // position, not the velocity, so from frame 1 on the predicted line of sight is off by
+  // (0.7, 0.7) t m against a sigma of ~0.2 t m. The NIS (~24) stays above the gate at every frame:
+  // with gate_release_after = 0 the filter never takes a measurement again; with 3 it takes the
+  // fourth frame ungated and converges.
+  for (const std::uint32_t release : {0u, 3u}) {
+    RelativeNavConfig<double> c = config(StereoModel::kDisparity);
+    c.gate_release_after = release;
+    const Vec3<double> r(100.0, 0.5, -0.3);  // static target (the gravity gradient moves it < 0.1 mm here)
+    Vec6<double> x0;
+    x0 << r, 0.0, 0.7, 0.7;
+    RelativeNavFilter<double> f = started(c, x0, 7.0, 0.2);
+    Vec2<double> l, rr;
+    exact_pixels(c, r, l, rr);
+    Status sb = Status::kOk;
+    for (int k = 0; k <= 10; ++k) {
+      if (k > 0) ASSERT_EQ(f.predict(1.0), Status::kOk);
+      sb = f.update_bearing(l);
+      f.update_stereo(l, rr);
+      if (k == 0) EXPECT_EQ(sb, Status::kOk);
+      if (k >= 1 && k <= 3) EXPECT_EQ(sb, Status::kRejected) << k;
+      if (release == 3 && k == 4) {
+        EXPECT_EQ(sb, Status::kOk);
+        EXPECT_EQ(f.info().gate_releases, 2u);  // the bearing and the stereo step
+      }
+    }
+    if (release == 0) {
+      EXPECT_EQ(sb, Status::kRejected);
+      EXPECT_EQ(f.info().bearing_rejected, 10u);
+      EXPECT_EQ(f.info().gate_releases, 0u);
+    } else {
+      EXPECT_EQ(sb, Status::kOk);
+      EXPECT_LT((f.x().head<3>() - r).norm(), 0.05);
+      EXPECT_LT(f.x().tail<3>().norm(), 0.05);
+    }
+  }
+}

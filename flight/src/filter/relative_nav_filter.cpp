@@ -83,6 +83,8 @@ Status RelativeNavFilter<S>::initialise(const Vec6S& x0, const Mat6S& P0, const 
   dcm_CN_ = dcm_CN;
   info_ = RelativeNavInfo<S>();
   epoch_bearing_ = false;
+  bearing_reject_run_ = 0;
+  stereo_reject_run_ = 0;
   initialised_ = true;
   return Status::kOk;
 }
@@ -211,7 +213,9 @@ Status RelativeNavFilter<S>::kalman_update(const Eigen::Matrix<S, M, 1>& nu, con
 
 // Step 1: line of sight (paper 002 section 3.3 (3)); R = (sigma_px / f)^2 I on (y/x, z/x). An
 // iterated EKF: x_{i+1} = x^- + K_i (z - h(x_i) - H_i (x^- - x_i)), K_i and H_i at x_i, at most
-// bearing_iterations times (1 = the paper's EKF step); the gate uses the NIS at the prior.
+// bearing_iterations times (1 = the paper's EKF step). The gate uses the NIS of the last
+// linearisation, nu_i^T (H_i P^- H_i^T + R)^-1 nu_i (the prior's for one iteration): at the
+// prior, a large prior error inflates the NIS by the model's curvature (docs/filter.md 2).
 template <typename S>
 Status RelativeNavFilter<S>::update_bearing(const Vec2<S>& uv_left_px) {
   if (!initialised_) return info_.last_bearing = Status::kNotInitialised;
@@ -220,6 +224,7 @@ Status RelativeNavFilter<S>::update_bearing(const Vec2<S>& uv_left_px) {
   const Vec2<S> z((uv_left_px(0) - c.cx_px) / c.focal_px, (uv_left_px(1) - c.cy_px) / c.focal_px);
   const S s = cfg_.pixel_sigma_px / c.focal_px;
   const Mat2R R = Mat2R::Identity() * (s * s);
+  const S gate = gate_for(cfg_.gate_bearing_chi2, bearing_reject_run_);
   const Vec6S x_prior = x_;
   const Mat6S P_prior = P_;
   Vec6S xi = x_prior;
@@ -227,6 +232,7 @@ Status RelativeNavFilter<S>::update_bearing(const Vec2<S>& uv_left_px) {
   Eigen::Matrix<S, 2, 6> H;
   Status st = Status::kOk;
   std::uint8_t used = 0;
+  S nis0 = S(0), nis = S(0);
   for (std::size_t i = 0; i < cap::kMaxFilterIterations; ++i) {
     if (i >= cfg_.bearing_iterations) break;
     x_ = xi;  // linearise at the iterate
@@ -238,9 +244,8 @@ Status RelativeNavFilter<S>::update_bearing(const Vec2<S>& uv_left_px) {
     P_ = P_prior;
     // Innovation of the linearised model about xi, seen from the prior.
     const Vec2<S> nu = z - h - H * (x_prior - xi);
-    S nis = S(0);
-    st = kalman_update<2>(nu, H, R, i == 0 ? cfg_.gate_bearing_chi2 : std::numeric_limits<S>::max(), nis);
-    if (i == 0) info_.nis_bearing = nis;
+    st = kalman_update<2>(nu, H, R, std::numeric_limits<S>::max(), nis);
+    if (i == 0) nis0 = nis;
     ++used;
     if (!ok(st)) break;
     const S step = (x_ - xi).template head<3>().norm();
@@ -251,6 +256,9 @@ Status RelativeNavFilter<S>::update_bearing(const Vec2<S>& uv_left_px) {
     if (step <= S(16) * std::numeric_limits<S>::epsilon() * (S(1) + xi.template head<3>().norm()))
       break;  // converged: the step is at the scalar's resolution
   }
+  if (!ok(st) && used > 0 && nis0 > gate) st = Status::kRejected;  // an outlier at the prior that did not converge
+  if (ok(st) && nis > gate) st = Status::kRejected;
+  info_.nis_bearing = ok(st) || used == 0 ? nis : nis0;
   info_.bearing_iterations = used;
   if (ok(st)) {
     ++info_.bearing_accepted;
@@ -262,7 +270,30 @@ Status RelativeNavFilter<S>::update_bearing(const Vec2<S>& uv_left_px) {
     P_ = P_prior;
     if (st == Status::kRejected) ++info_.bearing_rejected;
   }
+  if (ok(st) && released(bearing_reject_run_)) ++info_.gate_releases;
+  count_gate(st, bearing_reject_run_);
   return info_.last_bearing = st;
+}
+
+// The gate of a step after `run` consecutive rejections: released (no gate) once the run reaches
+// gate_release_after (0: never), so that a prediction in the gate's tail is not locked out.
+template <typename S>
+bool RelativeNavFilter<S>::released(std::uint32_t run) const {
+  return cfg_.gate_release_after > 0 && run >= cfg_.gate_release_after;
+}
+
+template <typename S>
+S RelativeNavFilter<S>::gate_for(S gate, std::uint32_t run) const {
+  return released(run) ? std::numeric_limits<S>::max() : gate;
+}
+
+template <typename S>
+void RelativeNavFilter<S>::count_gate(Status st, std::uint32_t& run) {
+  if (ok(st)) {
+    run = 0;
+  } else if (st == Status::kRejected && run < std::numeric_limits<std::uint32_t>::max()) {
+    ++run;
+  }
 }
 
 // Step 2: stereo (paper 002 section 3.3 (4), at the state and covariance after step 1). The
@@ -316,24 +347,27 @@ Status RelativeNavFilter<S>::update_stereo(const Vec2<S>& uv_left_px, const Vec2
     R(0, 0) = R2p;
     const Eigen::Matrix<S, 1, 6> H = Hs.row(0) - W * epoch_H_;
     info_.stereo_dof = 1;
-    st = kalman_update<1>(nu, H, R, cfg_.gate_depth_chi2, info_.nis_stereo);
+    st = kalman_update<1>(nu, H, R, gate_for(cfg_.gate_depth_chi2, stereo_reject_run_), info_.nis_stereo);
   } else {
     // The stereo position with its own covariance, independent of any bearing (the paper's model).
     const Mat3<S> R = J * sig.asDiagonal() * J.transpose();
     info_.stereo_dof = 3;
-    st = kalman_update<3>(r_meas_C - r_C, Hs, R, cfg_.gate_stereo_chi2, info_.nis_stereo);
+    st = kalman_update<3>(r_meas_C - r_C, Hs, R, gate_for(cfg_.gate_stereo_chi2, stereo_reject_run_), info_.nis_stereo);
   }
   if (ok(st)) {
     ++info_.stereo_accepted;
+    if (released(stereo_reject_run_)) ++info_.gate_releases;
   } else if (st == Status::kRejected) {
     ++info_.stereo_rejected;
   }
+  count_gate(st, stereo_reject_run_);
   return info_.last_stereo = st;
 }
 
 // The iterated EKF of a pixel measurement (Gauss-Newton; Bell & Cathey 1993): x_{i+1} = x^- +
 // K_i (z - h(x_i) - H_i (x^- - x_i)), K_i and H_i at x_i, at most bearing_iterations times; the gate
-// uses the NIS at the prior. The state and covariance are kept on any failure.
+// uses the NIS of the last linearisation (as update_bearing). The state and covariance are kept on
+// any failure.
 template <typename S>
 template <int M, typename Model>
 Status RelativeNavFilter<S>::iterated_update(const Eigen::Matrix<S, M, 1>& z, const Eigen::Matrix<S, M, M>& R,
@@ -344,6 +378,8 @@ Status RelativeNavFilter<S>::iterated_update(const Eigen::Matrix<S, M, 1>& z, co
   Eigen::Matrix<S, M, 1> h = Eigen::Matrix<S, M, 1>::Zero();
   Eigen::Matrix<S, M, 6> H = Eigen::Matrix<S, M, 6>::Zero();
   Status st = Status::kOk;
+  S nis0 = S(0), nis_i = S(0);
+  std::size_t used = 0;
   for (std::size_t i = 0; i < cap::kMaxFilterIterations; ++i) {
     if (i >= cfg_.bearing_iterations) break;
     x_ = xi;
@@ -355,14 +391,17 @@ Status RelativeNavFilter<S>::iterated_update(const Eigen::Matrix<S, M, 1>& z, co
       break;
     }
     const Eigen::Matrix<S, M, 1> nu = z - h - H * (x_prior - xi);
-    S nis_i = S(0);
-    st = kalman_update<M>(nu, H, R, i == 0 ? gate : std::numeric_limits<S>::max(), nis_i);
-    if (i == 0) nis = nis_i;
+    st = kalman_update<M>(nu, H, R, std::numeric_limits<S>::max(), nis_i);
+    if (i == 0) nis0 = nis_i;
+    ++used;
     if (!ok(st)) break;
     const S step = (x_ - xi).template head<3>().norm();
     xi = x_;
     if (step <= S(16) * std::numeric_limits<S>::epsilon() * (S(1) + xi.template head<3>().norm())) break;
   }
+  if (!ok(st) && used > 0 && nis0 > gate) st = Status::kRejected;  // an outlier at the prior that did not converge
+  if (ok(st) && nis_i > gate) st = Status::kRejected;
+  nis = ok(st) || used == 0 ? nis_i : nis0;
   if (!ok(st)) {
     x_ = x_prior;
     P_ = P_prior;
@@ -400,7 +439,7 @@ Status RelativeNavFilter<S>::update_stereo_disparity(const Vec2<S>& uv_left_px, 
       return true;
     };
     info_.stereo_dof = 1;
-    st = iterated_update<1>(z, R, cfg_.gate_depth_chi2, model, info_.nis_stereo);
+    st = iterated_update<1>(z, R, gate_for(cfg_.gate_depth_chi2, stereo_reject_run_), model, info_.nis_stereo);
   } else {
     const Vec3<S> z((uv_left_px(0) - c.cx_px) / f, (uv_left_px(1) - c.cy_px) / f, (uv_right_px(0) - c.cx_px) / f);
     const S sp = cfg_.pixel_sigma_px / f, sm = cfg_.match_sigma_px / f;
@@ -419,13 +458,15 @@ Status RelativeNavFilter<S>::update_stereo_disparity(const Vec2<S>& uv_left_px, 
       return true;
     };
     info_.stereo_dof = 3;
-    st = iterated_update<3>(z, R, cfg_.gate_stereo_chi2, model, info_.nis_stereo);
+    st = iterated_update<3>(z, R, gate_for(cfg_.gate_stereo_chi2, stereo_reject_run_), model, info_.nis_stereo);
   }
   if (ok(st)) {
     ++info_.stereo_accepted;
+    if (released(stereo_reject_run_)) ++info_.gate_releases;
   } else if (st == Status::kRejected) {
     ++info_.stereo_rejected;
   }
+  count_gate(st, stereo_reject_run_);
   return st;
 }
 

@@ -83,6 +83,12 @@ struct RelativeNavConfig {
   /// filter relies on the line of sight and the dynamics. Not used by StereoModel::kDisparity,
   /// whose measurement (the pixels) is Gaussian at any range.
   S max_depth_rel_sigma = S(0.1);
+  /// Gate lock-out release (issue 7, docs/filter.md 2): after this many consecutive rejected
+  /// measurements of one step (bearing or stereo), its next measurement is applied without the
+  /// gate; 0 = never. A consistent filter's prediction can sit in the gate's 0.1 % tail (at 100 m:
+  /// an initial velocity error that frame 0 cannot see); without updates its error and covariance
+  /// then grow together, the NIS stays above the gate and every later frame is refused too.
+  std::uint32_t gate_release_after = 3;
   StereoModel stereo_model = StereoModel::kDecorrelated;
   /// The mean's dynamics (docs/filter.md 1): eq 4 (the paper's), or the nonlinear relative motion
   /// eq 4 linearises (EKF: the mean by RK4, the covariance by eq 4's Phi and Q).
@@ -106,6 +112,7 @@ struct RelativeNavInfo {
   std::uint32_t bearing_accepted = 0, bearing_rejected = 0;
   std::uint32_t stereo_accepted = 0, stereo_rejected = 0;
   std::uint32_t steps = 0;          //!< predictions
+  std::uint32_t gate_releases = 0;  //!< measurements applied ungated after gate_release_after rejections
 };
 
 template <typename S>
@@ -167,6 +174,12 @@ class RelativeNavFilter {
   Status iterated_update(const Eigen::Matrix<S, M, 1>& z, const Eigen::Matrix<S, M, M>& R, S gate, const Model& model,
                          S& nis);
   Status update_stereo_disparity(const Vec2<S>& uv_left_px, const Vec2<S>& uv_right_px);
+  /// The gate of a step whose last `run` measurements were rejected (released: no gate).
+  S gate_for(S gate, std::uint32_t run) const;
+  /// True when a step with `run` consecutive rejections is released from its gate.
+  bool released(std::uint32_t run) const;
+  /// Count a step's accepted / rejected measurement for the lock-out release.
+  static void count_gate(Status st, std::uint32_t& run);
 
   RelativeNavConfig<S> cfg_;
   Vec6S x_ = Vec6S::Zero();
@@ -175,6 +188,8 @@ class RelativeNavFilter {
   Mat3<S> dcm_CN_ = Mat3<S>::Identity();
   RelativeNavInfo<S> info_;
   bool configured_ = false, initialised_ = false;
+  // Consecutive rejected measurements of step 1 and step 2 (gate lock-out release).
+  std::uint32_t bearing_reject_run_ = 0, stereo_reject_run_ = 0;
   // The bearing applied in this epoch (for the decorrelation of step 2): its pixels, measurement
   // and the linearisation it was applied with (point, h and H there).
   bool epoch_bearing_ = false;
