@@ -162,15 +162,38 @@ def monte_carlo(preset: Mapping, trials: int, seed: int = 0, progress: bool = Tr
     return {"err_C": err, "sigma_C": sig}
 
 
-def ideal_nees_fractions(preset: Mapping, seeds: int, trials: int = 100) -> np.ndarray:
+def _campaign_draws(preset: Mapping, seed: int, trials: int, K: int, sd: np.ndarray, sp: float, sm: float):
+    """The initial errors (trials, 6) and pixel noises (trials, K, 3) of ``stereonav run PRESET --seed
+    seed``: the ``filter`` and ``measurements`` streams of each trial (montecarlo.formation)."""
+    from stereonav.montecarlo import formation
+    from stereonav.montecarlo.seeds import sub_seeds, trial_seed
+
+    e0 = np.zeros((trials, 6))
+    v = np.zeros((trials, K, 3))
+    for i in range(trials):
+        ss = sub_seeds(trial_seed(seed, i), formation.STREAMS)
+        v[i] = (np.random.default_rng(ss["measurements"]).standard_normal((3, K)) * np.array([[sp], [sp], [sm]])).T
+        e0[i] = sd * np.random.default_rng(ss["filter"]).standard_normal(6)
+    return e0, v
+
+
+def ideal_nees_fractions(preset: Mapping, seeds: int, trials: int = 100, draws: str = "own",
+                         first_seed: int = 0, return_nees: bool = False):
     """What a perfectly consistent filter scores on the issue's NEES goal: the linear Kalman filter
     of the bound's model (same P0, Phi, Q, pixel Jacobians at the truth, Sigma), its errors driven
     by sampled prior and pixel noise, ``trials`` runs per seed; per seed, the share of time steps
-    whose average NEES lies in its two-sided 95 % chi-square band (seeds 0..seeds-1)."""
+    whose average NEES lies in its two-sided 95 % chi-square band (seeds first_seed..first_seed+seeds-1).
+
+    ``draws="own"``: the errors from ``np.random.default_rng(seed)``; ``"campaign"``: exactly the
+    initial errors and pixel noises of the flight trials of ``stereonav run PRESET --seed S``, so the
+    ideal filter and the flight filter are compared on the same samples (docs/results.md §8.6).
+    ``return_nees``: also the per-seed average NEES (seeds, K)."""
     from scipy.stats import chi2
 
     from stereonav.sim.camera import StereoRig
 
+    if draws not in ("own", "campaign"):
+        raise ValueError(f"draws must be 'own' or 'campaign', got {draws!r}")
     truth, rc_mid = _truth_and_chief(preset)
     rig = StereoRig.from_preset(preset["camera"])
     cam, flt = preset["camera"], preset["filter"]
@@ -182,10 +205,13 @@ def ideal_nees_fractions(preset: Mapping, seeds: int, trials: int = 100) -> np.n
     sd = np.array([float(flt["initial_position_error_m"])] * 3 + [float(flt["initial_velocity_error_mps"])] * 3)
     K = truth.t.size
     lo, hi = chi2.ppf([0.025, 0.975], 6 * trials) / trials
-    out = []
-    for seed in range(seeds):
-        rng = np.random.default_rng(seed)
-        e = rng.standard_normal((trials, 6)) * sd
+    out, avgs = [], []
+    for seed in range(first_seed, first_seed + seeds):
+        if draws == "own":
+            rng = np.random.default_rng(seed)
+            e = rng.standard_normal((trials, 6)) * sd
+        else:
+            e, v_all = _campaign_draws(preset, seed, trials, K, sd, sp, sm)
         P = np.diag(sd * sd)
         avg = np.zeros(K)
         for k in range(K):
@@ -194,13 +220,14 @@ def ideal_nees_fractions(preset: Mapping, seeds: int, trials: int = 100) -> np.n
                 e = e @ Phi[k - 1].T
             Hk = H[k]
             G = P @ Hk.T @ np.linalg.inv(Hk @ P @ Hk.T + Sigma)
-            v = rng.standard_normal((trials, 3)) * np.sqrt(np.diag(Sigma))
+            v = rng.standard_normal((trials, 3)) * np.sqrt(np.diag(Sigma)) if draws == "own" else v_all[:, k]
             e = e - (e @ Hk.T - v) @ G.T
             I_GH = np.eye(6) - G @ Hk
             P = I_GH @ P @ I_GH.T + G @ Sigma @ G.T
             avg[k] = np.mean(np.einsum("ni,ij,nj->n", e, np.linalg.inv(P), e))
         out.append(float(np.mean((avg >= lo) & (avg <= hi))))
-    return np.array(out)
+        avgs.append(avg)
+    return (np.array(out), np.array(avgs)) if return_nees else np.array(out)
 
 
 def _rms(x: np.ndarray) -> np.ndarray:
@@ -301,6 +328,12 @@ def main(preset_name: str, trials: int = 100, seed: int = 0, out: str = "docs/re
                                                        "seeds_at_or_above_0.9": int(np.sum(fr >= 0.9))}
         print(f"  ideal linear Kalman filter, {ideal_seeds} seeds x {trials} runs: NEES in band >= 90 % of the steps "
               f"for {int(np.sum(fr >= 0.9))} seeds (mean fraction {fr.mean():.3f}, min {fr.min():.2f})")
+        # The same ideal filter on the flight campaigns' own samples (stereonav run PRESET --seed S).
+        frc = ideal_nees_fractions(preset, ideal_seeds, trials, draws="campaign")
+        res["ideal_filter_nees_in_bounds_fraction_campaign_draws"] = {
+            "seeds": ideal_seeds, "fractions": [round(x, 3) for x in frc], "seeds_at_or_above_0.9": int(np.sum(frc >= 0.9))}
+        print(f"  the same on the campaigns' draws (stereonav run --seed 0..{ideal_seeds - 1}): >= 90 % for "
+              f"{int(np.sum(frc >= 0.9))} seeds; seeds 0-9: {' '.join(f'{x:.2f}' for x in frc[:10])}")
     (out_dir / f"pcrb_{name}.json").write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
     b, f = res["bound"], res["filter"]
     print(f"  at 50 s: filter RMS {f['position_m_at_50s']:.4g} m, bound {b['position_m_at_50s']:.4g} m "

@@ -126,3 +126,39 @@ def test_ideal_filter_scores_the_nees_goal_like_a_consistent_filter():
     fr = pcrb.ideal_nees_fractions(p, seeds=4, trials=50)
     assert fr.shape == (4,) and np.all((fr >= 0.0) & (fr <= 1.0))
     assert fr.mean() > 0.6
+
+
+@pytest.mark.parametrize("name", ["formation-flying", "formation-flying-close"])
+def test_ungated_flight_filter_equals_the_ideal_filter_on_the_campaign_draws(name):
+    # docs/results.md 8.6: on the very initial errors and pixel noises of `stereonav run` (draws=
+    # "campaign"), the flight filter without its gate has the NEES of the exact linear Kalman filter
+    # (measured over 240 seeds: max difference 0.005 at 36.7 km; at 100 m the first frame's
+    # nonlinearity, +0.03 at t = 0). A wrong draw reconstruction or a flight-filter inconsistency
+    # would show up as O(1) differences.
+    import stereonav.flight as fl
+    from stereonav.montecarlo import formation
+    from stereonav.montecarlo.seeds import sub_seeds, trial_seed
+    from stereonav.sim.scenario import _chief_state, simulate_truth
+
+    p = load_preset(name, {"scenario.duration_s": 60.0})
+    trials, seed = 40, 3
+    _, ideal = pcrb.ideal_nees_fractions(p, 1, trials, draws="campaign", first_seed=seed, return_nees=True)
+    truth = simulate_truth(p, None)
+    rig = StereoRig.from_preset(p["camera"])
+    rc0, vc0 = _chief_state(p)
+    dcm = truth.dcm_CN
+    x_true = np.concatenate([truth.r_TC_C @ dcm, truth.v_TC_C @ dcm], axis=1)
+    cfg = formation.filter_config(p, rig)
+    cfg = fl.RelativeNavFilterConfig(fl.StereoCamera(rig.focal_px, rig.cx_px, rig.cy_px, rig.baseline_m),
+                                     pixel_sigma_px=cfg.pixel_sigma_px, match_sigma_px=cfg.match_sigma_px,
+                                     accel_psd=cfg.accel_psd, stereo_model=cfg.stereo_model, dynamics=cfg.dynamics,
+                                     gate_bearing_chi2=1e30, gate_depth_chi2=1e30, gate_stereo_chi2=1e30)
+    nees = []
+    for i in range(trials):
+        ss = sub_seeds(trial_seed(seed, i), formation.STREAMS)
+        left, right = formation.pixel_measurements(rig, truth.r_TC_C, 0.5, 0.5, np.random.default_rng(ss["measurements"]))
+        x0, P0 = formation._initial_state(p, x_true[0], np.random.default_rng(ss["filter"]))
+        nees.append(formation.run_filter(cfg, x0, P0, rc0, vc0, dcm, truth.t, left, right, x_true)["nees"])
+    d = np.abs(np.mean(nees, axis=0) - ideal[0])
+    assert d.max() < (0.02 if name == "formation-flying" else 0.2), d.max()
+    assert d[20:].max() < (0.02 if name == "formation-flying" else 0.1), d[20:].max()
