@@ -64,7 +64,7 @@ STAGES = [
           r"MotionEstimatorIfE7prepare"),
     Stage("ransac", "RANSAC (prior weights, hypotheses, scoring, LO)", "motion_estimator.cpp",
           r"MotionEstimatorIfE8estimate"),
-    Stage("refinement", "refinement (DE on eq 13 / Gauss-Newton + bundle adjustment)", "motion_estimator.cpp",
+    Stage("refinement", "refinement (DE on eq 13 / profile Gauss-Newton)", "motion_estimator.cpp",
           r"MotionEstimatorIfE8estimate"),
     Stage("tracker", "tracker (MotionTracker::update)", "motion_tracker.cpp",
           r"MotionTrackerIfE6update"),
@@ -431,7 +431,7 @@ How to read it:
   `platform::StageTimer` (`flight/include/stereonav/platform/stage_profile.hpp`): triangulation =
   `prepare` (both frames triangulated, eq 9, and every point's covariance); RANSAC = prior weights,
   the bounded loop (hypotheses, MSAC scoring, LO steps); refinement = everything after the
-  consensus (re-weighting, DE or Gauss–Newton rounds, the bundle adjustment, covariance, report).
+  consensus (re-weighting, DE or profile Gauss–Newton rounds, covariance, report).
   "whole estimator call" brackets `estimate()` itself (issue 3's figure, comparable with
   `docs/results.md` section 4); it is the three stages plus the input checks. The tracker row is
   `MotionTracker::update`; it does not depend on the method beyond the increments it is fed.
