@@ -659,11 +659,15 @@ bool MotionEstimator<S>::hypothesis_fast(const std::uint32_t* sample, std::size_
   Model start = prior;
   Mat3<S> R;
   Vec3<S> t;
-  if (triad_motion(p0_[sample[0]], p0_[sample[1]], p0_[sample[2]], p1_[sample[0]], p1_[sample[1]],
-                   p1_[sample[2]], R, t)) {
-    const Model tri = make_model(mrp_from_dcm(R), Vec3<S>(-R.transpose() * t));
-    if (cost_of(tri, w_prior_, sample, n) < cost_of(prior, w_prior_, sample, n)) start = tri;
-  }
+  // A sample whose first three points are coincident or collinear is degenerate (the rotation
+  // about their line is free): no hypothesis, as RANSAC implementations check a subset before
+  // fitting it. (Fitting it from the prior gave a step from a singular system that round-off let
+  // through: 256 copies of one row then ran all 500 iterations, each scoring every row.)
+  if (!triad_motion(p0_[sample[0]], p0_[sample[1]], p0_[sample[2]], p1_[sample[0]], p1_[sample[1]],
+                    p1_[sample[2]], R, t))
+    return false;
+  const Model tri = make_model(mrp_from_dcm(R), Vec3<S>(-R.transpose() * t));
+  if (cost_of(tri, w_prior_, sample, n) < cost_of(prior, w_prior_, sample, n)) start = tri;
   const Vec3<S> pivot = centroid_t1(sample, n);
   const System sys = accumulate(start, w_prior_, sample, n, pivot);
   Vec6<S> d;
