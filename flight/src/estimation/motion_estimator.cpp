@@ -23,6 +23,16 @@ namespace {
 constexpr std::uint32_t kMaxLocalOptimisations = 2;  //!< LO-RANSAC steps per call
 constexpr int kRefineRounds = 3;                     //!< re-weight / re-classify rounds
 
+/// The symmetric 6x6 normal matrix [[Htt, Htu], [Htu^T, Huu]] from its 3x3 blocks.
+inline Mat6<double> assemble_normal(const Mat3<double>& Htt, const Mat3<double>& Htu, const Mat3<double>& Huu) {
+  Mat6<double> H;
+  H.topLeftCorner<3, 3>() = Htt;
+  H.topRightCorner<3, 3>() = Htu;
+  H.bottomLeftCorner<3, 3>() = Htu.transpose();
+  H.bottomRightCorner<3, 3>() = Huu;
+  return H;
+}
+
 /// One point's terms of the weighted normal matrix with J = [-[l x], I] and a symmetric W:
 /// J^T W J = [[-[l x] W [l x], [l x] W], [., W]], in double (see accumulate()); only the upper
 /// triangles of Htt and Huu are formed (symmetrise() completes them).
@@ -207,10 +217,7 @@ typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& 
     cost += e.dot(We);
   }
   System s;
-  s.H.template topLeftCorner<3, 3>() = Htt;
-  s.H.template topRightCorner<3, 3>() = Htu;
-  s.H.template bottomLeftCorner<3, 3>() = Htu.transpose();
-  s.H.template bottomRightCorner<3, 3>() = Huu;
+  s.H = assemble_normal(Htt, Htu, Huu);
   s.g << gt, gu;
   s.cost = cost;
   return s;
@@ -443,19 +450,12 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
       m = prev;
       return all_finite(m.sigma) && all_finite(m.r_c);  // H_out is that iterate's normal matrix
     }
-    Mat6<double> H;
-    H.template topLeftCorner<3, 3>() = Htt;
-    H.template topRightCorner<3, 3>() = Htu;
-    H.template bottomLeftCorner<3, 3>() = Htu.transpose();
-    H.template bottomRightCorner<3, 3>() = Huu;
+    const Mat6<double> H = assemble_normal(Htt, Htu, Huu);
     Vec6<S> g;
     g << gt, gu;
     Vec6<S> d;
     if (!solve6(H, g, S(0), d)) return false;
-    H_out.template topLeftCorner<3, 3>() = Ftt;
-    H_out.template topRightCorner<3, 3>() = Ftu;
-    H_out.template bottomLeftCorner<3, 3>() = Ftu.transpose();
-    H_out.template bottomRightCorner<3, 3>() = Fuu;
+    H_out = assemble_normal(Ftt, Ftu, Fuu);
     prev = m;
     cost_prev = cost;
     Vec3<S> s2 = m.sigma, r2 = m.r_c;
@@ -578,11 +578,7 @@ bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::
       ba_gp_[k] = gp.template cast<S>();
       ba_q_[k] = q - pivot;
     }
-    Mat6<double> H;
-    H.template topLeftCorner<3, 3>() = Htt;
-    H.template topRightCorner<3, 3>() = Htu;
-    H.template bottomLeftCorner<3, 3>() = Htu.transpose();
-    H.template bottomRightCorner<3, 3>() = Huu;
+    const Mat6<double> H = assemble_normal(Htt, Htu, Huu);
     H_out = H;
     have_h = true;
     if (cfg_.bundle_iterations == 0) break;
