@@ -61,7 +61,7 @@ void check_four(const Arr& a, const Arr& b, const Arr& c, const Arr& d) {
 void bind_estimation(py::module_& m) {
   py::class_<Cfg>(m, "EstimatorConfig",
                   "Configuration of MotionEstimator; every field has a working default.\n"
-                  "method: 'fast' (3-point Kabsch + covariance-weighted LM) or 'paper' (RANSAC + DE on eq 13).")
+                  "method: 'fast' (3-point triad + LO-RANSAC + profile refinement) or 'paper' (RANSAC + DE on eq 13).")
       .def(py::init([](const std::string& method, std::uint32_t sample_size, std::uint32_t max_iterations,
                        double confidence, double inlier_threshold_px, double pixel_sigma_px, std::uint32_t min_inliers,
                        std::uint32_t refine_iterations, const std::string& refinement,

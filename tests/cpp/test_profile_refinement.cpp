@@ -4,6 +4,7 @@
 // formed here, not by the estimator), and agreement with the pixel bundle adjustment.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 
@@ -100,7 +101,7 @@ TEST(ProfileRefinement, EstimateIsAStationaryPointOfTheProfileCost) {
   // (kWeighted, which drops the weights' dependence on the rotation) is off it (measured: 0.8 sigma
   // on average at 20 m, 5 sigma at 40 m).
   for (double range : {20.0, 40.0}) {
-    double worst_profile = 0, mean_profile = 0, mean_weighted = 0;
+    double worst_profile = 0, mean_profile = 0, mean_weighted = 0, worst_default = 0;
     Prng rng(21);
     const int pairs = 8;
     for (int k = 0; k < pairs; ++k) {
@@ -118,10 +119,18 @@ TEST(ProfileRefinement, EstimateIsAStationaryPointOfTheProfileCost) {
       const double dp = sigmas_from_stationary(profile_gradient(*d, *res_p), res_p->covariance);
       worst_profile = std::max(worst_profile, dp);
       mean_profile += dp / pairs;
+      if (range < 30) {  // the shipped setting, two steps per round
+        auto est = std::make_unique<MotionEstimator<double>>();
+        ASSERT_EQ(est->configure(bench::debris_camera(), fast_config(Refinement::kProfile, 2)), Status::kOk);
+        auto res_d = std::make_unique<EstimateResult<double>>();
+        ASSERT_EQ(est->estimate(d->l0, d->r0, d->l1, d->r1, d->n, *res_d), Status::kOk);
+        worst_default = std::max(worst_default, sigmas_from_stationary(profile_gradient(*d, *res_d), res_p->covariance));
+      }
       res_w->covariance = res_p->covariance;
       mean_weighted += sigmas_from_stationary(profile_gradient(*d, *res_w), res_p->covariance) / pairs;
     }
     if (range < 30) EXPECT_LT(worst_profile, 0.05) << range << " m";
+    if (range < 30) EXPECT_LT(worst_default, 0.2) << range << " m (the default two steps)";
     EXPECT_LT(mean_profile, 0.1 * mean_weighted) << range << " m";
     EXPECT_GT(mean_weighted, 0.3) << range << " m";
   }

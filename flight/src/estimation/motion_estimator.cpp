@@ -34,8 +34,7 @@ inline Mat6<double> assemble_normal(const Mat3<double>& Htt, const Mat3<double>&
 }
 
 /// One point's terms of the weighted normal matrix with J = [-[l x], I] and a symmetric W:
-/// J^T W J = [[-[l x] W [l x], [l x] W], [., W]], in double (see accumulate()); only the upper
-/// triangles of Htt and Huu are formed (symmetrise() completes them).
+/// J^T W J = [[-[l x] W [l x], [l x] W], [., W]], in double (see accumulate()); the full 3x3 blocks.
 template <typename S>
 [[gnu::always_inline]] inline void accumulate_lever(const Mat3<S>& Ws, const Vec3<S>& ls, Mat3<double>& Htt,
                                                     Mat3<double>& Htu, Mat3<double>& Huu) {
@@ -407,7 +406,10 @@ bool MotionEstimator<S>::gauss_newton(Model& m, const Mat3<S>* W, const std::uin
 // d(e^T M^-1 e)/d dtheta = 2 (lever x y + z x y) (dM = S0 [dtheta x] - [dtheta x] S0). Without the
 // second term the iteration converges to the fixed point of re-weighting, which is not the minimum:
 // at 40 m its rotation error median was 1.3x the Cramer-Rao bound against 0.9x (docs/results.md §4).
-// The normal matrix is the Gauss-Newton one (J^T M^-1 J). W (out) holds the weights at the result.
+// The normal matrix is the Gauss-Newton one (J^T M^-1 J). W and a (out) hold the weights of the
+// last linearisation (one step before the result; a point whose M is not positive definite gets
+// W = 0, as in compute_weights). The last step is taken without a new linearisation, so its
+// descent is not checked (docs/results.md section 4).
 template <typename S>
 bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, bool weights_at_m,
                                               const std::uint32_t* idx, std::size_t n, std::uint32_t steps,
@@ -429,16 +431,17 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
       const std::uint32_t i = idx[k];
       if (!fresh) {
         a[i] = m.A * t0_[i];
-        if (!inverse_spd3(Mat3<S>(h0sq_[i] * G + S(0.5) * a[i] * a[i].transpose() + cov1_[i]), W[i])) return false;
+        if (!inverse_spd3(Mat3<S>(h0sq_[i] * G + S(0.5) * a[i] * a[i].transpose() + cov1_[i]), W[i])) W[i].setZero();
       }
       const Vec3<S> q = m.A * (p0_[i] - m.r_c);
       const Vec3<S> e = p1_[i] - q;
       const Vec3<S> y = W[i] * e;
       const Vec3<S> S0y = h0sq_[i] * (G * y) + S(0.5) * a[i] * a[i].dot(y);  // A Sigma0 A^T y
       // The gradient's lever is at the fused landmark, A (P* - r_c) - pivot with P* = p0 + Sigma0 A^T y
-      // the two frames' best estimate of the landmark given the motion (so q + S0 y - pivot); the
-      // normal matrix keeps the lever of p0 (a fused lever carries the depth noise of P* into the
-      // curvature: at 80 m it flattened H to rotation sigmas of 0.1-0.4 rad on good pairs).
+      // the two frames' best estimate of the landmark given the motion (so q + S0 y - pivot). The
+      // step's normal matrix keeps the lever of p0: with the fused lever in the step too, the steps
+      // at 80 m ran down the bas-relief valley to estimates whose curvature gave rotation sigmas of
+      // 0.1-0.4 rad (kDegenerate on 6 of 50 good pairs). The reported H_out has the fused lever.
       const Vec3<S> l = q - pivot;
       accumulate_lever(W[i], l, Htt, Htu, Huu);
       accumulate_lever(W[i], Vec3<S>(l + S0y), Ftt, Ftu, Fuu);
@@ -655,7 +658,7 @@ bool MotionEstimator<S>::hypothesis_fast(const std::uint32_t* sample, std::size_
   Model start = prior;
   Mat3<S> R;
   Vec3<S> t;
-  // A sample whose first three points are coincident or collinear is degenerate (the rotation
+  // A sample whose first three points are coincident or collinear gives no triad (the rotation
   // about their line is free): no hypothesis, as RANSAC implementations check a subset before
   // fitting it. (Fitting it from the prior gave a step from a singular system that round-off let
   // through: 256 copies of one row then ran all 500 iterations, each scoring every row.)
@@ -927,8 +930,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   // After the loop `prev` holds the inliers the last refinement used (or `cur`, identical, on an
   // early exit); H is that refinement's normal matrix at (or one converged step from) m.
   const std::uint32_t* final_idx = have_h ? prev : cur;
-  const Vec3<S> pivot = centroid_t1(final_idx, ninl);  // the pivot of H's parametrisation
-  if (!have_h) H = accumulate(m, w_exact_, final_idx, ninl, pivot).H;
+  if (!have_h) H = accumulate(m, w_exact_, final_idx, ninl, centroid_t1(final_idx, ninl)).H;
   // The fast method's last step: a two-frame bundle adjustment on the consensus set, then one
   // re-classification with the weights at its result (a second adjustment if that changed it).
   if (bundle) {
@@ -955,9 +957,11 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   Mat6<S> Hinv;
   if (!inverse6(H, Hinv)) return fail(Status::kDegenerate);
   // Covariance of (dtheta, du) -> (dtheta, dr_c) with dr_c = A^T (du + [pivot x] dtheta) (the
-  // first order of apply_step); times sigma_px^2.
+  // first order of apply_step, whose pivot is the centroid of the points H was formed on: the
+  // bundle block above may have changed the inlier list); times sigma_px^2.
+  const Vec3<S> pivot_H = centroid_t1(final_idx, ninl);
   Mat6<S> T = Mat6<S>::Identity();
-  T.template bottomLeftCorner<3, 3>() = m.A.transpose() * skew(pivot);
+  T.template bottomLeftCorner<3, 3>() = m.A.transpose() * skew(pivot_H);
   T.template bottomRightCorner<3, 3>() = m.A.transpose();
   const Mat6<S> cov = T * Hinv * T.transpose() * (cfg_.pixel_sigma_px * cfg_.pixel_sigma_px);
   if (!all_finite(cov) || !all_finite(m.sigma) || !all_finite(m.r_c)) return fail(Status::kDegenerate);

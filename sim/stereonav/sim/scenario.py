@@ -175,7 +175,7 @@ SCHEMA: dict[str, Field] = {
     "measurements.outlier_temporal_fraction": _f("share of outliers that are wrong temporal correspondences (rest: wrong stereo matches) [-]", default=0.5, ge=0.0, le=1.0),
     "measurements.p_lost_per_frame": _f("probability a landmark is not detected in a frame [-]", default=0.0, ge=0.0, lt=1.0),
     "measurements.key_frame_spacing": _i("frames between compared stereo frames [-]", default=1, ge=1),
-    "estimator.method": _s("frame-linking estimator", default="fast", choices=("fast", "paper", "bundle")),
+    "estimator.method": _s("frame-linking estimator", default="fast", choices=("fast", "paper")),
     "estimator.sample_size": _i("RANSAC sample size n [-]", default=5, ge=2),
     "estimator.max_iterations": _i("RANSAC hard iteration bound k_max [-]", default=1000, ge=1),
     "estimator.confidence": _f("RANSAC success probability for the adaptive k [-]", default=0.999, gt=0.0, lt=1.0),

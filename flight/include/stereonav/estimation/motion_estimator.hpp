@@ -26,7 +26,7 @@ enum class Refinement : std::uint8_t {
 };
 
 enum class EstimatorMethod : std::uint8_t {
-  kFast = 0,   //!< 3-point closed form (Kabsch/Horn) + covariance-weighted Levenberg-Marquardt
+  kFast = 0,   //!< 3-point closed form (triad) + LO-RANSAC + the refinement below (default kProfile)
   kPaper = 1,  //!< RANSAC + DE on L (eq 13) per sample, DE refinement on all inliers
 };
 
@@ -40,7 +40,9 @@ struct EstimatorConfig {
   S pixel_sigma_px = S(0.1);            //!< [px] pixel noise, scales the reported covariance
   std::uint32_t min_inliers = 6;        //!< fewer inliers than this: kNoConsensus
   /// Gauss-Newton steps of the fast refinement per re-classification round (<= cap::kMaxRefineIterations;
-  /// kProfile: one linearisation each, weights re-formed; 2 measured: docs/results.md section 1)
+  /// kProfile: one linearisation each, at least one; 2 measured: docs/results.md section 1). Also the
+  /// iteration cap of kWeighted's rounds and of the weighted round before kBundle (10 before the
+  /// profile refinement became the default; both converge in two or three).
   std::uint32_t refine_iterations = 2;
   Refinement refinement = Refinement::kProfile;  //!< fast method's final refinement
   /// bundle-adjustment Gauss-Newton steps, one linearisation each; stops earlier once a step is
