@@ -4,10 +4,14 @@
 
 #include <cmath>
 #include <limits>
+#include <memory>
 
 #include "stereonav/estimation/motion_tracker.hpp"
+#include "stereonav/estimation/motion_estimator.hpp"
+#include "stereonav/filter/relative_nav_filter.hpp"
 #include "stereonav/geometry/stereo_covariance.hpp"
 #include "stereonav/geometry/triangulation.hpp"
+#include "support/synthetic_pairs.hpp"
 #include "support/tracker_increments.hpp"
 
 using namespace stereonav;
@@ -101,4 +105,54 @@ TEST(FuzzRegression, InverseSpd3RefusesDenormalDeterminant) {
   Mat3<double> inv;
   ASSERT_TRUE(inverse_spd3(Mat3<double>(Mat3<double>::Identity() * 4.0), inv));
   EXPECT_NEAR(inv(0, 0), 0.25, 1e-15);
+}
+
+// Found: an initial covariance with an entry at the largest double is finite and positive
+// definite, but initialise symmetrised it as (P0 + P0^T) / 2, which overflowed to Inf; the filter
+// then held a non-finite covariance with status kOk.
+TEST(FuzzRegression, FilterInitialiseKeepsAFiniteCovarianceAtTheEdgeOfTheDoubleRange) {
+  RelativeNavConfig<double> cfg;
+  cfg.camera = StereoCamera<double>{125e-3 / 7.4e-6, 1023.5, 1023.5, 1.0};
+  RelativeNavFilter<double> f;
+  ASSERT_EQ(f.configure(cfg), Status::kOk);
+  Mat6<double> P0 = Mat6<double>::Identity() * 0.04;
+  P0(0, 0) = std::numeric_limits<double>::max();
+  const Vec6<double> x0 = (Vec6<double>() << 100, 2, -0.5, -0.1, -0.09, -0.07).finished();
+  const Vec3<double> rc(1.2e7, -1.4e7, 7.0e6), vc(2500, 2800, 1400);
+  ASSERT_EQ(f.initialise(x0, P0, rc, vc, Mat3<double>::Identity()), Status::kOk);
+  EXPECT_TRUE(all_finite(f.P()));
+  EXPECT_EQ(f.P(), P0);  // already symmetric: kept exactly
+  // The prediction of such a covariance overflows: refused, the state kept bit for bit.
+  EXPECT_FALSE(ok(f.predict(1.0)));
+  EXPECT_EQ(f.P(), P0);
+  EXPECT_EQ(f.x(), x0);
+}
+
+// Found: after the paper method's refinement rounds (always run to the end: DE sets no normal
+// matrix), the estimator took the inlier list of the round before the last, with the last one's
+// count: the covariance was formed on a stale list and the mask disagreed with num_inliers.
+TEST(FuzzRegression, PaperMethodReportsTheInliersOfItsLastRefinement) {
+  auto est = std::make_unique<MotionEstimator<double>>();
+  auto res = std::make_unique<EstimateResult<double>>();
+  auto pair = std::make_unique<bench::PairData>();
+  EstimatorConfig<double> cfg;
+  cfg.method = EstimatorMethod::kPaper;
+  cfg.de.population = 11;  // a small DE at 120 m: the estimate is rough, so the rounds' inlier lists grow
+  cfg.de.generations = 6;
+  cfg.de_refine_generations = 8;
+  cfg.max_iterations = 8;
+  cfg.sample_size = 6;
+  std::size_t checked = 0;
+  for (std::uint64_t seed = 1; seed <= 60; ++seed) {
+    cfg.seed = seed;
+    ASSERT_EQ(est->configure(bench::debris_camera(), cfg), Status::kOk);
+    Prng rng(seed);
+    bench::make_pair(rng, 120.0, 67, 1.0, *pair);
+    if (!ok(est->estimate(pair->l0, pair->r0, pair->l1, pair->r1, pair->n, *res))) continue;
+    std::uint32_t n_in = 0;
+    for (std::size_t i = 0; i < pair->n; ++i) n_in += res->inliers[i] ? 1u : 0u;
+    EXPECT_EQ(n_in, res->num_inliers) << "seed " << seed;
+    ++checked;
+  }
+  EXPECT_GE(checked, 30u);
 }

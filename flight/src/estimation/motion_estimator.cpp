@@ -927,9 +927,10 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
     cur = tmp;
     nprev = ninl;
   }
-  // After the loop `prev` holds the inliers the last refinement used (or `cur`, identical, on an
-  // early exit); H is that refinement's normal matrix at (or one converged step from) m.
-  const std::uint32_t* final_idx = have_h ? prev : cur;
+  // After the loop `prev` holds the inliers the last refinement used (on an early exit `cur` holds
+  // the same list); H is that refinement's normal matrix at (or one converged step from) m. (`cur`
+  // is not that list after a loop run to its end, the paper method's case: a libFuzzer finding.)
+  const std::uint32_t* final_idx = prev;
   if (!have_h) H = accumulate(m, w_exact_, final_idx, ninl, centroid_t1(final_idx, ninl)).H;
   // The fast method's last step: a two-frame bundle adjustment on the consensus set, then one
   // re-classification with the weights at its result (a second adjustment if that changed it).

@@ -74,10 +74,13 @@ Status RelativeNavFilter<S>::initialise(const Vec6S& x0, const Mat6S& P0, const 
   if (!configured_) return Status::kNotInitialised;
   if (!all_finite(x0) || !all_finite(P0) || !all_finite(r_chief_N) || !all_finite(v_chief_N)) return Status::kNonFinite;
   if (!((P0 - P0.transpose()).cwiseAbs().maxCoeff() <= S(1e-6) * P0.cwiseAbs().maxCoeff())) return Status::kInvalidArgument;
-  if (!is_spd<S, 6>(P0)) return Status::kNotPositiveDefinite;
+  // Symmetrised as P0/2 + P0^T/2, not (P0 + P0^T)/2: the sum of two entries near the largest
+  // double overflows to Inf (a libFuzzer finding). The matrix kept is the one checked.
+  const Mat6S P_sym = P0 * S(0.5) + P0.transpose() * S(0.5);
+  if (!is_spd<S, 6>(P_sym)) return Status::kNotPositiveDefinite;
   if (!(r_chief_N.norm() > S(0)) || !is_rotation(dcm_CN)) return Status::kInvalidArgument;
   x_ = x0;
-  P_ = (P0 + P0.transpose()) * S(0.5);
+  P_ = P_sym;
   rc_ = r_chief_N;
   vc_ = v_chief_N;
   dcm_CN_ = dcm_CN;
