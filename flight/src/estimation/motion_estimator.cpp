@@ -60,6 +60,19 @@ template <typename S>
   }
 }
 
+/// One point's weight W = (h0sq G + a a^T / 2 + Sigma1)^-1 = (A Sigma0 A^T + Sigma1)^-1
+/// (compute_weights), W = 0 when that matrix is not positive definite. Only the upper triangle is
+/// formed, entry by entry: it is all inverse_spd3 reads, and Eigen's outer product a a^T zeroes a
+/// temporary (a memset call) before filling it -- a fifth of the cost of a weight.
+template <typename S>
+[[gnu::always_inline]] inline void point_weight(const Mat3<S>& G, S h0sq, const Vec3<S>& a, const Mat3<S>& Sigma1,
+                                                Mat3<S>& W) {
+  Mat3<S> M;
+  for (int i = 0; i < 3; ++i)
+    for (int j = i; j < 3; ++j) M(i, j) = h0sq * G(i, j) + (S(0.5) * a(i)) * a(j) + Sigma1(i, j);
+  if (!inverse_spd3(M, W)) W.setZero();
+}
+
 }  // namespace
 
 template <typename S>
@@ -176,8 +189,7 @@ void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Mat3<S>* W, Vec3<S>* 
   const Mat3<S> G = lateral_axes(A);
   for (std::size_t k = 0; k < nvalid_; ++k) {
     a[k] = A * t0_[k];
-    const Mat3<S> M = h0sq_[k] * G + S(0.5) * a[k] * a[k].transpose() + cov1_[k];
-    if (!inverse_spd3(M, W[k])) W[k].setZero();
+    point_weight(G, h0sq_[k], a[k], cov1_[k], W[k]);
   }
 }
 
@@ -431,7 +443,7 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
       const std::uint32_t i = idx[k];
       if (!fresh) {
         a[i] = m.A * t0_[i];
-        if (!inverse_spd3(Mat3<S>(h0sq_[i] * G + S(0.5) * a[i] * a[i].transpose() + cov1_[i]), W[i])) W[i].setZero();
+        point_weight(G, h0sq_[i], a[i], cov1_[i], W[i]);
       }
       const Vec3<S> q = m.A * (p0_[i] - m.r_c);
       const Vec3<S> e = p1_[i] - q;

@@ -69,12 +69,21 @@ inline bool inverse_spd3(const Mat3<S>& M, Mat3<S>& out) {
   if (!(a > S(0)) || !(a * d - b * b > S(0)) || !(det > S(0)) || !is_finite(det)) return false;
   const S inv = S(1) / det;
   if (!is_finite(inv)) return false;  // det denormal: 1/det overflows (found by fuzzing)
-  Mat3<S> r;
-  r << A * inv, B * inv, C * inv,
-       B * inv, (a * f - c * c) * inv, (b * c - a * e) * inv,
-       C * inv, (b * c - a * e) * inv, (a * d - b * b) * inv;
-  if (!all_finite(r)) return false;
-  out = r;
+  // The six distinct entries, written element by element (Eigen's comma initialiser cost ~100
+  // instructions per call here, half of the whole inverse). One finiteness test on their sum: an
+  // Inf or NaN entry makes it non-finite (a finite sum that overflows refuses, never accepts).
+  const S r00 = A * inv, r01 = B * inv, r02 = C * inv;
+  const S r11 = (a * f - c * c) * inv, r12 = (b * c - a * e) * inv, r22 = (a * d - b * b) * inv;
+  if (!is_finite(r00 + r01 + r02 + r11 + r12 + r22)) return false;
+  out(0, 0) = r00;
+  out(0, 1) = r01;
+  out(0, 2) = r02;
+  out(1, 0) = r01;
+  out(1, 1) = r11;
+  out(1, 2) = r12;
+  out(2, 0) = r02;
+  out(2, 1) = r12;
+  out(2, 2) = r22;
   return true;
 }
 
