@@ -62,8 +62,8 @@ template <typename S>
 
 /// One point's weight W = (h0sq G + a a^T / 2 + Sigma1)^-1 = (A Sigma0 A^T + Sigma1)^-1
 /// (compute_weights), W = 0 when that matrix is not positive definite. Only the upper triangle is
-/// formed, entry by entry: it is all inverse_spd3 reads, and Eigen's outer product a a^T zeroes a
-/// temporary (a memset call) before filling it -- a fifth of the cost of a weight.
+/// formed, entry by entry: it is all inverse_spd3 reads, and Eigen's outer product a a^T zeroed a
+/// temporary (a memset call per point) before filling it.
 template <typename S>
 [[gnu::always_inline]] inline void point_weight(const Mat3<S>& G, S h0sq, const Vec3<S>& a, const Mat3<S>& Sigma1,
                                                 Mat3<S>& W) {

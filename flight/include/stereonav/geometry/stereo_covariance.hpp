@@ -69,9 +69,9 @@ inline bool inverse_spd3(const Mat3<S>& M, Mat3<S>& out) {
   if (!(a > S(0)) || !(a * d - b * b > S(0)) || !(det > S(0)) || !is_finite(det)) return false;
   const S inv = S(1) / det;
   if (!is_finite(inv)) return false;  // det denormal: 1/det overflows (found by fuzzing)
-  // The six distinct entries, written element by element (Eigen's comma initialiser cost ~100
-  // instructions per call here, half of the whole inverse). One finiteness test on their sum: an
-  // Inf or NaN entry makes it non-finite (a finite sum that overflows refuses, never accepts).
+  // The six distinct entries, written element by element (no comma initialiser and temporary on
+  // this per-point path). One finiteness test on their sum: an Inf or NaN entry makes it
+  // non-finite (a finite sum that overflows refuses, never accepts).
   const S r00 = A * inv, r01 = B * inv, r02 = C * inv;
   const S r11 = (a * f - c * c) * inv, r12 = (b * c - a * e) * inv, r22 = (a * d - b * b) * inv;
   if (!is_finite(r00 + r01 + r02 + r11 + r12 + r22)) return false;
