@@ -23,7 +23,7 @@ namespace {
 constexpr std::uint32_t kMaxLocalOptimisations = 2;  //!< LO-RANSAC steps per call
 constexpr int kRefineRounds = 3;                     //!< re-weight / re-classify rounds
 
-/// The symmetric 6x6 normal matrix [[Htt, Htu], [Htu^T, Huu]] from its 3x3 blocks.
+/// The symmetric 6x6 normal matrix [[Htt, Htu], [Htu^T, Huu]] from its 3x3 blocks (bundle adjustment).
 inline Mat6<double> assemble_normal(const Mat3<double>& Htt, const Mat3<double>& Htu, const Mat3<double>& Huu) {
   Mat6<double> H;
   H.topLeftCorner<3, 3>() = Htt;
@@ -33,31 +33,61 @@ inline Mat6<double> assemble_normal(const Mat3<double>& Htt, const Mat3<double>&
   return H;
 }
 
-/// One point's terms of the weighted normal matrix with J = [-[l x], I] and a symmetric W:
-/// J^T W J = [[-[l x] W [l x], [l x] W], [., W]], in double (see accumulate()); the full 3x3 blocks.
-template <typename S>
-[[gnu::always_inline]] inline void accumulate_lever(const Mat3<S>& Ws, const Vec3<S>& ls, Mat3<double>& Htt,
-                                                    Mat3<double>& Htu, Mat3<double>& Huu) {
-  const double l0 = ls(0), l1 = ls(1), l2 = ls(2);
-  double W[3][3];
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) W[i][j] = static_cast<double>(Ws(i, j));
-  double QW[3][3];  // [l x] W
-  for (int j = 0; j < 3; ++j) {
-    QW[0][j] = l1 * W[2][j] - l2 * W[1][j];
-    QW[1][j] = l2 * W[0][j] - l0 * W[2][j];
-    QW[2][j] = l0 * W[1][j] - l1 * W[0][j];
-  }
-  // -( [l x] W [l x] )_ij = -(QW row i) . ([l x] column j); [l x] columns: (0, l2, -l1), (-l2, 0, l0), (l1, -l0, 0)
-  for (int i = 0; i < 3; ++i) {
-    Htt(i, 0) -= QW[i][1] * l2 - QW[i][2] * l1;
-    Htt(i, 1) -= QW[i][2] * l0 - QW[i][0] * l2;
-    Htt(i, 2) -= QW[i][0] * l1 - QW[i][1] * l0;
-    for (int j = 0; j < 3; ++j) {
-      Htu(i, j) += QW[i][j];
-      Huu(i, j) += W[i][j];
+/// The lower triangles of the 3x3 blocks of a symmetric 6x6 normal matrix [[Htt, Htu], [Htu^T, Huu]]
+/// (Htu is full), summed over points in double (see accumulate()). Lower-triangle order
+/// (0,0) (1,0) (1,1) (2,0) (2,1) (2,2). The Cholesky solves read only the lower triangle.
+struct NormalSums {
+  double tt[6] = {0, 0, 0, 0, 0, 0};
+  double tu[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};  //!< row-major
+  double uu[6] = {0, 0, 0, 0, 0, 0};
+  /// The full symmetric 6x6 matrix, the upper triangle mirrored from the lower.
+  Mat6<double> matrix() const {
+    Mat6<double> H;
+    const int r[6] = {0, 1, 1, 2, 2, 2}, c[6] = {0, 0, 1, 0, 1, 2};
+    for (int k = 0; k < 6; ++k) {
+      H(r[k], c[k]) = H(c[k], r[k]) = tt[k];
+      H(3 + r[k], 3 + c[k]) = H(3 + c[k], 3 + r[k]) = uu[k];
     }
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) H(i, 3 + j) = H(3 + j, i) = tu[3 * i + j];
+    return H;
   }
+};
+
+/// One point's terms of the weighted normal matrix with J = [-[l x], I] and a symmetric W:
+/// J^T W J = [[-[l x] W [l x], [l x] W], [., W]], in double (see accumulate()). The six distinct
+/// entries of W are read; the 21 lower-triangle sums of NormalSums are updated.
+template <typename S>
+[[gnu::always_inline]] inline void accumulate_lever(const Mat3<S>& W, const Vec3<S>& ls, NormalSums& h) {
+  const double l0 = ls(0), l1 = ls(1), l2 = ls(2);
+  const double w00 = W(0, 0), w01 = W(0, 1), w02 = W(0, 2), w11 = W(1, 1), w12 = W(1, 2), w22 = W(2, 2);
+  // [l x] W, row by row
+  const double q00 = l1 * w02 - l2 * w01, q01 = l1 * w12 - l2 * w11, q02 = l1 * w22 - l2 * w12;
+  const double q10 = l2 * w00 - l0 * w02, q11 = l2 * w01 - l0 * w12, q12 = l2 * w02 - l0 * w22;
+  const double q20 = l0 * w01 - l1 * w00, q21 = l0 * w11 - l1 * w01, q22 = l0 * w12 - l1 * w02;
+  // -([l x] W [l x])_ij = -(row i of [l x] W) . (column j of [l x]); columns (0, l2, -l1),
+  // (-l2, 0, l0), (l1, -l0, 0); lower triangle only
+  h.tt[0] -= q01 * l2 - q02 * l1;
+  h.tt[1] -= q11 * l2 - q12 * l1;
+  h.tt[2] -= q12 * l0 - q10 * l2;
+  h.tt[3] -= q21 * l2 - q22 * l1;
+  h.tt[4] -= q22 * l0 - q20 * l2;
+  h.tt[5] -= q20 * l1 - q21 * l0;
+  h.tu[0] += q00;
+  h.tu[1] += q01;
+  h.tu[2] += q02;
+  h.tu[3] += q10;
+  h.tu[4] += q11;
+  h.tu[5] += q12;
+  h.tu[6] += q20;
+  h.tu[7] += q21;
+  h.tu[8] += q22;
+  h.uu[0] += w00;
+  h.uu[1] += w01;
+  h.uu[2] += w11;
+  h.uu[3] += w02;
+  h.uu[4] += w12;
+  h.uu[5] += w22;
 }
 
 /// One point's weight W = (h0sq G + a a^T / 2 + Sigma1)^-1 = (A Sigma0 A^T + Sigma1)^-1
@@ -212,7 +242,7 @@ typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& 
   // exceeds float's precision, and a float H came out indefinite on good pairs (aarch64 and clang
   // float builds; MotionEstimator.FloatBuildAgreesWithDouble). Each term is PSD when formed in
   // double from the float q and W.
-  Mat3<double> Htt = Mat3<double>::Zero(), Htu = Mat3<double>::Zero(), Huu = Mat3<double>::Zero();
+  NormalSums h;
   Vec3<S> gt = Vec3<S>::Zero(), gu = Vec3<S>::Zero();
   S cost = S(0);
   for (std::size_t k = 0; k < n; ++k) {
@@ -222,13 +252,13 @@ typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& 
     const Mat3<S>& Wi = W[i];
     const Vec3<S> We = Wi * e;
     const Vec3<S> l = q - pivot;  // lever about the pivot (see apply_step)
-    accumulate_lever(Wi, l, Htt, Htu, Huu);
+    accumulate_lever(Wi, l, h);
     gt += l.cross(We);           // J_theta^T W e
     gu += We;
     cost += e.dot(We);
   }
   System s;
-  s.H = assemble_normal(Htt, Htu, Huu);
+  s.H = h.matrix();
   s.g << gt, gu;
   s.cost = cost;
   return s;
@@ -254,85 +284,107 @@ Vec3<S> MotionEstimator<S>::centroid_t1(const std::uint32_t* idx, std::size_t n)
 
 namespace {
 
-/// In-place Cholesky factor L (lower) of a symmetric positive-definite 6x6 matrix, fixed size and
-/// fully unrolled by the compiler (Eigen's LDLT pivots through dynamic blocks: ~10x slower here).
-/// False when a pivot is not positive relative to the matrix scale.
+/// Cholesky factor L (lower, row-major plain array) of a symmetric positive-definite 6x6 matrix
+/// given by its lower triangle; fixed size, plain arrays (Eigen's LDLT pivots through dynamic
+/// blocks: ~10x slower here). False when a pivot is not positive relative to the matrix scale.
 template <typename S>
-bool cholesky6(const Mat6<S>& H, Mat6<S>& L) {
+bool cholesky6(const S (&H)[6][6], S (&L)[6][6]) {
   S scale = S(0);
-  for (int i = 0; i < 6; ++i) scale = H(i, i) > scale ? H(i, i) : scale;
+  for (int i = 0; i < 6; ++i) scale = H[i][i] > scale ? H[i][i] : scale;
   if (!(scale > S(0)) || !is_finite(scale)) return false;
+#pragma GCC unroll 6
   for (int j = 0; j < 6; ++j) {
-    S d = H(j, j);
-    for (int k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
+    S d = H[j][j];
+#pragma GCC unroll 6
+    for (int k = 0; k < j; ++k) d -= L[j][k] * L[j][k];
     if (!(d > S(1e-13) * scale)) return false;
     const S ljj = std::sqrt(d);
-    L(j, j) = ljj;
+    L[j][j] = ljj;
+#pragma GCC unroll 6
     for (int i = j + 1; i < 6; ++i) {
-      S v = H(i, j);
-      for (int k = 0; k < j; ++k) v -= L(i, k) * L(j, k);
-      L(i, j) = v / ljj;
+      S v = H[i][j];
+#pragma GCC unroll 6
+      for (int k = 0; k < j; ++k) v -= L[i][k] * L[j][k];
+      L[i][j] = v / ljj;
     }
   }
   return true;
 }
 
-/// Solve L L^T x = b given the Cholesky factor.
+/// Solve L L^T x = b in place (b in, x out) given the Cholesky factor.
 template <typename S>
-Vec6<S> cholesky6_solve(const Mat6<S>& L, const Vec6<S>& b) {
-  Vec6<S> y;
+void cholesky6_solve(const S (&L)[6][6], S (&b)[6]) {
+  S y[6];
+#pragma GCC unroll 6
   for (int i = 0; i < 6; ++i) {
-    S v = b(i);
-    for (int k = 0; k < i; ++k) v -= L(i, k) * y(k);
-    y(i) = v / L(i, i);
+    S v = b[i];
+#pragma GCC unroll 6
+    for (int k = 0; k < i; ++k) v -= L[i][k] * y[k];
+    y[i] = v / L[i][i];
   }
-  Vec6<S> x;
+#pragma GCC unroll 6
   for (int i = 5; i >= 0; --i) {
-    S v = y(i);
-    for (int k = i + 1; k < 6; ++k) v -= L(k, i) * x(k);
-    x(i) = v / L(i, i);
+    S v = y[i];
+#pragma GCC unroll 6
+    for (int k = i + 1; k < 6; ++k) v -= L[k][i] * b[k];
+    b[i] = v / L[i][i];
   }
-  return x;
 }
 
-/// Jacobi scaling D = diag(1/sqrt(H_ii)) of a normal matrix, so that D H D has a unit diagonal and
-/// the Cholesky pivot test is relative per variable: rotation [rad] and translation [m] columns
-/// differ by many orders of magnitude, and in float the unscaled pivots fell below rounding (found
-/// by the clang sanitizer build: kDegenerate on a good float pair). False for a non-positive or
-/// non-finite diagonal.
+/// Jacobi scaling D = diag(1/sqrt(H_ii)) of a normal matrix (diagonal hd), so that D H D has a
+/// unit diagonal and the Cholesky pivot test is relative per variable: rotation [rad] and
+/// translation [m] columns differ by many orders of magnitude, and in float the unscaled pivots
+/// fell below rounding (found by the clang sanitizer build: kDegenerate on a good float pair).
+/// False for a non-positive or non-finite diagonal.
 template <typename S>
-bool jacobi_scale(const Mat6<S>& H, Vec6<S>& d) {
+bool jacobi_scale(const S (&hd)[6], S (&d)[6]) {
   for (int i = 0; i < 6; ++i) {
-    if (!(H(i, i) > S(0)) || !is_finite(H(i, i))) return false;
-    d(i) = S(1) / std::sqrt(H(i, i));
+    if (!(hd[i] > S(0)) || !is_finite(hd[i])) return false;
+    d[i] = S(1) / std::sqrt(hd[i]);
   }
-  return all_finite(d);
+  for (int i = 0; i < 6; ++i)
+    if (!is_finite(d[i])) return false;
+  return true;
+}
+
+/// The Cholesky factor of the Jacobi-scaled D (H + lambda diag H) D, its lower triangle read
+/// from H (the only part the normal matrices' users rely on), and the scaling d.
+template <typename T>
+bool scaled_factor(const Mat6<T>& H, T lambda, T (&d)[6], T (&L)[6][6]) {
+  T hd[6];
+  for (int i = 0; i < 6; ++i) hd[i] = H(i, i) + lambda * H(i, i);
+  if (!jacobi_scale(hd, d)) return false;
+  T Hs[6][6];
+  for (int j = 0; j < 6; ++j) {
+    Hs[j][j] = (d[j] * hd[j]) * d[j];
+    for (int i = j + 1; i < 6; ++i) Hs[i][j] = (d[i] * H(i, j)) * d[j];
+  }
+  return cholesky6(Hs, L);
 }
 
 /// Solve (H + lambda diag H) delta = -g (Jacobi-scaled Cholesky, any precision T).
 template <typename T>
 bool solve6_impl(const Mat6<T>& H, const Vec6<T>& g, T lambda, Vec6<T>& delta) {
-  Mat6<T> Hd = H;
-  for (int i = 0; i < 6; ++i) Hd(i, i) += lambda * H(i, i);
-  Vec6<T> d;
-  if (!jacobi_scale(Hd, d)) return false;
-  const Mat6<T> Hs = d.asDiagonal() * Hd * d.asDiagonal();
-  Mat6<T> L;
-  if (!cholesky6(Hs, L)) return false;
-  delta = -(d.asDiagonal() * cholesky6_solve(L, Vec6<T>(d.asDiagonal() * g)));
+  T d[6], L[6][6];
+  if (!scaled_factor(H, lambda, d, L)) return false;
+  T x[6];
+  for (int i = 0; i < 6; ++i) x[i] = d[i] * g(i);
+  cholesky6_solve(L, x);
+  for (int i = 0; i < 6; ++i) delta(i) = -(d[i] * x[i]);
   return all_finite(delta);
 }
 
 /// H^-1 = D (D H D)^-1 D through the Cholesky factor of the Jacobi-scaled matrix (precision T).
 template <typename T>
 bool inverse6_impl(const Mat6<T>& H, Mat6<T>& inv) {
-  Vec6<T> d;
-  if (!jacobi_scale(H, d)) return false;
-  const Mat6<T> Hs = d.asDiagonal() * H * d.asDiagonal();
-  Mat6<T> L;
-  if (!cholesky6(Hs, L)) return false;
-  for (int j = 0; j < 6; ++j) inv.col(j) = cholesky6_solve(L, Vec6<T>(Vec6<T>::Unit(j)));
-  inv = d.asDiagonal() * inv * d.asDiagonal();
+  T d[6], L[6][6];
+  if (!scaled_factor(H, T(0), d, L)) return false;
+  for (int j = 0; j < 6; ++j) {
+    T x[6] = {T(0), T(0), T(0), T(0), T(0), T(0)};
+    x[j] = T(1);
+    cholesky6_solve(L, x);
+    for (int i = 0; i < 6; ++i) inv(i, j) = (d[i] * x[i]) * d[j];
+  }
   return all_finite(inv);
 }
 
@@ -433,8 +485,7 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
   S cost_prev = S(3.0e38);
   Model prev = m;
   for (std::uint32_t it = 0; it < lins; ++it) {  // one linearisation per step (steps <= kMaxRefineIterations)
-    Mat3<double> Htt = Mat3<double>::Zero(), Htu = Mat3<double>::Zero(), Huu = Mat3<double>::Zero();
-    Mat3<double> Ftt = Mat3<double>::Zero(), Ftu = Mat3<double>::Zero(), Fuu = Mat3<double>::Zero();
+    NormalSums h, f;
     Vec3<S> gt = Vec3<S>::Zero(), gu = Vec3<S>::Zero();
     S cost = S(0);
     const Mat3<S> G = lateral_axes(m.A);
@@ -455,22 +506,22 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
       // at 80 m ran down the bas-relief valley to estimates whose curvature gave rotation sigmas of
       // 0.1-0.4 rad (kDegenerate on 6 of 50 good pairs). The reported H_out has the fused lever.
       const Vec3<S> l = q - pivot;
-      accumulate_lever(W[i], l, Htt, Htu, Huu);
-      accumulate_lever(W[i], Vec3<S>(l + S0y), Ftt, Ftu, Fuu);
+      accumulate_lever(W[i], l, h);
+      accumulate_lever(W[i], Vec3<S>(l + S0y), f);
       gt += Vec3<S>(l + S0y).cross(y);
       gu += y;
       cost += e.dot(y);
     }
     if (it > 0 && cost > cost_prev) {  // the last step did not descend: back to the previous iterate
       m = prev;
-      return all_finite(m.sigma) && all_finite(m.r_c);  // H_out is that iterate's normal matrix
+      return all_finite(m.sigma) && all_finite(m.r_c);
     }
-    const Mat6<double> H = assemble_normal(Htt, Htu, Huu);
+    const Mat6<double> H = h.matrix();
     Vec6<S> g;
     g << gt, gu;
     Vec6<S> d;
     if (!solve6(H, g, S(0), d)) return false;
-    H_out = assemble_normal(Ftt, Ftu, Fuu);
+    H_out = f.matrix();
     prev = m;
     cost_prev = cost;
     Vec3<S> s2 = m.sigma, r2 = m.r_c;
