@@ -57,10 +57,8 @@ struct NormalSums {
 /// One point's terms of the weighted normal matrix with J = [-[l x], I] and a symmetric W:
 /// J^T W J = [[-[l x] W [l x], [l x] W], [., W]], in double (see accumulate()). The six distinct
 /// entries of W are read; the 21 lower-triangle sums of NormalSums are updated.
-template <typename S>
-[[gnu::always_inline]] inline void accumulate_lever(const Mat3<S>& W, const Vec3<S>& ls, NormalSums& h) {
-  const double l0 = ls(0), l1 = ls(1), l2 = ls(2);
-  const double w00 = W(0, 0), w01 = W(0, 1), w02 = W(0, 2), w11 = W(1, 1), w12 = W(1, 2), w22 = W(2, 2);
+[[gnu::always_inline]] inline void accumulate_lever(double w00, double w01, double w02, double w11, double w12,
+                                                    double w22, double l0, double l1, double l2, NormalSums& h) {
   // [l x] W, row by row
   const double q00 = l1 * w02 - l2 * w01, q01 = l1 * w12 - l2 * w11, q02 = l1 * w22 - l2 * w12;
   const double q10 = l2 * w00 - l0 * w02, q11 = l2 * w01 - l0 * w12, q12 = l2 * w02 - l0 * w22;
@@ -88,6 +86,11 @@ template <typename S>
   h.uu[3] += w02;
   h.uu[4] += w12;
   h.uu[5] += w22;
+}
+
+template <typename S>
+[[gnu::always_inline]] inline void accumulate_lever(const Mat3<S>& W, const Vec3<S>& l, NormalSums& h) {
+  accumulate_lever(W(0, 0), W(0, 1), W(0, 2), W(1, 1), W(1, 2), W(2, 2), l(0), l(1), l(2), h);
 }
 
 /// One point's weight W = (h0sq G + a a^T / 2 + Sigma1)^-1 = (A Sigma0 A^T + Sigma1)^-1
@@ -191,10 +194,8 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
       p1_[nvalid_] = b;
       if (cfg_.method == EstimatorMethod::kPaper) m1_[nvalid_] = unit_vector(b);  // eq 10 (the DE cost only)
       triangulation_covariance_factors(cam_, uvL_t[i], uvR_t[i](0), t0_[nvalid_], h0sq_[nvalid_]);
-      Vec3<S> t1;
-      S h1sq;
-      triangulation_covariance_factors(cam_, uvL_t1[i], uvR_t1[i](0), t1, h1sq);
-      cov1_[nvalid_] = covariance_from_factors(t1, h1sq);
+      triangulation_covariance_factors(cam_, uvL_t1[i], uvR_t1[i](0), t1_[nvalid_], h1sq_[nvalid_]);
+      cov1_[nvalid_] = covariance_from_factors(t1_[nvalid_], h1sq_[nvalid_]);
       z0_[nvalid_] = Vec3<S>(uvL_t[i](0), uvL_t[i](1), uvR_t[i](0));
       z1_[nvalid_] = Vec3<S>(uvL_t1[i](0), uvL_t1[i](1), uvR_t1[i](0));
       valid_idx_[nvalid_] = static_cast<std::uint32_t>(i);
@@ -712,6 +713,28 @@ bool triad_motion(const Vec3<S>& a0, const Vec3<S>& b0, const Vec3<S>& c0, const
 
 }  // namespace
 
+// Rigidity pre-test of a sample (a rigid motion keeps distances; the consistency test of stereo
+// visual odometry, Howard 2008): for every pair of sampled points the squared distance at t + 1
+// must agree with the one at t within k standard deviations of their difference, k =
+// inlier_threshold_px / pixel_sigma_px (the inlier test's own number of sigmas). A sample holding
+// a wrong stereo match (a depth error of 10-50 %) or a wrong temporal match fails it at ~100
+// operations per pair, before the hypothesis is fitted and scored; an all-inlier sample passes
+// it except at a k-sigma event per pair. Fast method only (the paper method fits every sample).
+template <typename S>
+bool MotionEstimator<S>::rigid_sample(const std::uint32_t* sample, std::size_t n) const {
+  const S sigma2 = cfg_.pixel_sigma_px * cfg_.pixel_sigma_px;
+  const S k = cfg_.inlier_threshold_px / cfg_.pixel_sigma_px;
+  for (std::size_t x = 0; x < n; ++x) {      // n <= kMaxSampleSize
+    for (std::size_t y = x + 1; y < n; ++y) {  // n <= kMaxSampleSize
+      const std::uint32_t a = sample[x], b = sample[y];
+      const Distance2Moments<S> m0 = distance2_moments(p0_[a], p0_[b], t0_[a], t0_[b], h0sq_[a], h0sq_[b], sigma2);
+      const Distance2Moments<S> m1 = distance2_moments(p1_[a], p1_[b], t1_[a], t1_[b], h1sq_[a], h1sq_[b], sigma2);
+      if (!distances_agree(m0, m1, k)) return false;
+    }
+  }
+  return true;
+}
+
 // Fast hypothesis: the closed-form triad motion of the first three sampled points, then one
 // weighted Gauss-Newton step over the whole sample from the better of (closed form, prior). The
 // closed form alone inherits the depth noise (0.44 m at 80 m on a 0.6 m target); the weighted
@@ -895,8 +918,9 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       pure_drawn = pure_drawn || pure;
     }
     Model h;
-    const bool okh = (cfg_.method == EstimatorMethod::kPaper) ? hypothesis_paper(sample_, n, prior, h)
-                                                              : hypothesis_fast(sample_, n, prior, h);
+    const bool okh = (cfg_.method == EstimatorMethod::kPaper)
+                         ? hypothesis_paper(sample_, n, prior, h)
+                         : (rigid_sample(sample_, n) && hypothesis_fast(sample_, n, prior, h));
     if (!okh) continue;
     std::uint32_t inl = 0;
     const S sc = score(h, best_score, inl);  // step 3d: the check on the points left out (and the sample)

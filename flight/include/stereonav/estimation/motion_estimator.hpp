@@ -26,7 +26,7 @@ enum class Refinement : std::uint8_t {
 };
 
 enum class EstimatorMethod : std::uint8_t {
-  kFast = 0,   //!< 3-point closed form (triad) + LO-RANSAC + the refinement below (default kProfile)
+  kFast = 0,   //!< rigidity pre-test + 3-point closed form (triad) + LO-RANSAC + the refinement below (default kProfile)
   kPaper = 1,  //!< RANSAC + DE on L (eq 13) per sample, DE refinement on all inliers
 };
 
@@ -37,7 +37,9 @@ struct EstimatorConfig {
   std::uint32_t max_iterations = 500;   //!< k, hard bound (1..cap::kMaxRansacIterations)
   S confidence = S(0.999);              //!< adaptive stop once (1 - w^n)^k <= 1 - confidence; 1 disables
   S inlier_threshold_px = S(0.4);       //!< [px] on the covariance-weighted residual (see residual_px)
-  S pixel_sigma_px = S(0.1);            //!< [px] pixel noise, scales the reported covariance
+  /// [px] pixel noise: scales the reported covariance; the fast method's rigidity pre-test of a
+  /// sample allows inlier_threshold_px / pixel_sigma_px standard deviations of this noise
+  S pixel_sigma_px = S(0.1);
   std::uint32_t min_inliers = 6;        //!< fewer inliers than this: kNoConsensus
   /// Gauss-Newton steps of the fast refinement per re-classification round (<= cap::kMaxRefineIterations;
   /// kProfile: one linearisation each, at least one; 2 measured: docs/results.md section 1). Also the
@@ -145,6 +147,7 @@ class MotionEstimator {
                             std::size_t n, std::uint32_t steps, Mat6<double>& H_out);
   bool bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, std::uint32_t max_linearisations,
                      Mat6<double>& H_out);
+  bool rigid_sample(const std::uint32_t* sample, std::size_t n) const;
   bool hypothesis_fast(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out);
   bool hypothesis_paper(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out);
   bool de_fit(const std::uint32_t* idx, std::size_t n, const Model& centre, S box_scale, std::uint32_t generations,
@@ -179,6 +182,8 @@ class MotionEstimator {
   // Covariance of the t points in factored form (stereo_covariance.hpp): Sigma0 = h0sq diag(0, 1/2, 1) + t0 t0^T / 2.
   Vec3<S> t0_[cap::kMaxLandmarks];
   S h0sq_[cap::kMaxLandmarks];
+  Vec3<S> t1_[cap::kMaxLandmarks];  //!< the same factors of the t + 1 points (rigidity pre-test)
+  S h1sq_[cap::kMaxLandmarks];
   Mat3<S> cov1_[cap::kMaxLandmarks];
   Vec3<S> a_prior_[cap::kMaxLandmarks];  //!< A t0 at the prior rotation (weights w_prior_)
   Vec3<S> a_exact_[cap::kMaxLandmarks];  //!< A t0 at the rotation of w_exact_

@@ -87,4 +87,42 @@ inline bool inverse_spd3(const Mat3<S>& M, Mat3<S>& out) {
   return true;
 }
 
+/// Squared distance of two triangulated points a, b with the first two moments of its noise.
+/// With the factored covariances (unit pixel noise) Sigma = Sigma_a + Sigma_b = s diag(0, 1/2, 1) +
+/// (t_a t_a^T + t_b t_b^T) / 2, s = hsq_a + hsq_b, and the separation v = p_a - p_b measured with
+/// noise delta ~ N(0, sigma^2 Sigma): |v + delta|^2 has mean |v|^2 + sigma^2 tr Sigma and variance
+/// 4 sigma^2 v^T Sigma v + 2 sigma^4 tr(Sigma^2) (a Gaussian quadratic form). The second term keeps
+/// the moments right when the depth noise is as large as the separation (tens of metres of range).
+template <typename S>
+struct Distance2Moments {
+  S d2 = S(0);   //!< [m^2] measured |v|^2 minus the noise mean sigma^2 tr Sigma
+  S var = S(0);  //!< [m^4] its variance (moments evaluated at the measured v)
+};
+
+template <typename S>
+inline Distance2Moments<S> distance2_moments(const Vec3<S>& pa, const Vec3<S>& pb, const Vec3<S>& ta,
+                                             const Vec3<S>& tb, S hsq_a, S hsq_b, S sigma2) {
+  const Vec3<S> v = pa - pb;
+  const S s = hsq_a + hsq_b;
+  const S va = v.dot(ta), vb = v.dot(tb);
+  const S vSv = s * (S(0.5) * v(1) * v(1) + v(2) * v(2)) + S(0.5) * (va * va + vb * vb);
+  const S tDa = S(0.5) * ta(1) * ta(1) + ta(2) * ta(2), tDb = S(0.5) * tb(1) * tb(1) + tb(2) * tb(2);
+  const S naa = ta.squaredNorm(), nbb = tb.squaredNorm(), nab = ta.dot(tb);
+  // tr(Sigma^2) = s^2 tr(D^2) + s (t_a^T D t_a + t_b^T D t_b) + (|t_a|^4 + |t_b|^4 + 2 (t_a . t_b)^2) / 4
+  const S trSS = s * s * S(1.25) + s * (tDa + tDb) + S(0.25) * (naa * naa + nbb * nbb + S(2) * nab * nab);
+  const S trS = S(1.5) * s + S(0.5) * (naa + nbb);
+  Distance2Moments<S> m;
+  m.d2 = v.squaredNorm() - sigma2 * trS;
+  m.var = S(4) * sigma2 * vSv + S(2) * sigma2 * sigma2 * trSS;
+  return m;
+}
+
+/// Rigidity: the squared distances of one pair of landmarks at two times agree within k standard
+/// deviations of their difference (false for non-finite moments).
+template <typename S>
+inline bool distances_agree(const Distance2Moments<S>& m0, const Distance2Moments<S>& m1, S k) {
+  const S dd = m1.d2 - m0.d2;
+  return dd * dd <= k * k * (m0.var + m1.var);
+}
+
 }  // namespace stereonav
