@@ -11,6 +11,7 @@
 
 #include <Eigen/Cholesky>
 #include <cmath>
+#include <type_traits>
 
 #include "stereonav/geometry/measurement_model.hpp"
 #include "stereonav/geometry/stereo_covariance.hpp"
@@ -216,7 +217,8 @@ Mat3<S> MotionEstimator<S>::lateral_axes(const Mat3<S>& A) const {
 // A Sigma0_i A^T = h0sq_i G + a_i a_i^T / 2, G = lateral_axes(A), a_i = A t0_i (stored in a[i]).
 // A point whose covariance is not positive definite gets W = 0 and so can never be an inlier.
 template <typename S>
-void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Mat3<S>* W, Vec3<S>* a) const {
+void MotionEstimator<S>::compute_weights(const Mat3<S>& A_in, Mat3<S>* W, Vec3<S>* a) const {
+  const Mat3<S> A = A_in;  // a local copy: the stores to W and a could alias a reference (reloads)
   const Mat3<S> G = lateral_axes(A);
   for (std::size_t k = 0; k < nvalid_; ++k) {
     a[k] = A * t0_[k];
@@ -483,21 +485,31 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
   const Vec3<S> pivot = centroid_t1(idx, n);
   const S tol = S(1e-4) * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px;
   const std::uint32_t lins = steps < 1 ? 1u : steps;
-  S cost_prev = S(3.0e38);
-  Model prev = m;
-  for (std::uint32_t it = 0; it < lins; ++it) {  // one linearisation per step (steps <= kMaxRefineIterations)
+  // One pass over the points at the model `at` with the weights W, a (re-formed there first when
+  // `reform`): the step's normal matrix h, the gradient and the cost; the reported normal matrix f
+  // (the fused lever) only when WithF. f is needed from one linearisation only, the one whose
+  // H_out is returned, so the passes that cannot be that one skip it (two of the five 3x3 lever
+  // products per point).
+  struct Pass {
     NormalSums h, f;
     Vec3<S> gt = Vec3<S>::Zero(), gu = Vec3<S>::Zero();
     S cost = S(0);
-    const Mat3<S> G = lateral_axes(m.A);
-    const bool fresh = it == 0 && weights_at_m;  // the caller's W and a are at m: no re-forming
-    for (std::size_t k = 0; k < n; ++k) {
+  };
+  auto point_pass = [&](auto with_f, const Model& at, bool reform) {
+    Pass r;  // local sums (not references: W and a are written in the loop)
+    const Mat3<S> A = at.A;
+    const Vec3<S> r_c = at.r_c;
+    const Mat3<S> G = lateral_axes(A);
+    NormalSums h, f;
+    Vec3<S> gt = Vec3<S>::Zero(), gu = Vec3<S>::Zero();
+    S cost = S(0);
+    for (std::size_t k = 0; k < n; ++k) {  // n <= kMaxLandmarks
       const std::uint32_t i = idx[k];
-      if (!fresh) {
-        a[i] = m.A * t0_[i];
+      if (reform) {
+        a[i] = A * t0_[i];
         point_weight(G, h0sq_[i], a[i], cov1_[i], W[i]);
       }
-      const Vec3<S> q = m.A * (p0_[i] - m.r_c);
+      const Vec3<S> q = A * (p0_[i] - r_c);
       const Vec3<S> e = p1_[i] - q;
       const Vec3<S> y = W[i] * e;
       const Vec3<S> S0y = h0sq_[i] * (G * y) + S(0.5) * a[i] * a[i].dot(y);  // A Sigma0 A^T y
@@ -508,28 +520,54 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
       // 0.1-0.4 rad (kDegenerate on 6 of 50 good pairs). The reported H_out has the fused lever.
       const Vec3<S> l = q - pivot;
       accumulate_lever(W[i], l, h);
-      accumulate_lever(W[i], Vec3<S>(l + S0y), f);
+      if constexpr (decltype(with_f)::value) accumulate_lever(W[i], Vec3<S>(l + S0y), f);
       gt += Vec3<S>(l + S0y).cross(y);
       gu += y;
       cost += e.dot(y);
     }
+    r.h = h;
+    r.f = f;
+    r.gt = gt;
+    r.gu = gu;
+    r.cost = cost;
+    return r;
+  };
+  // The reported normal matrix of a linearisation at `at` whose pass skipped it (the same
+  // operations on the same weights: bit for bit, unless the weights are re-formed here).
+  auto fused_normal = [&](const Model& at, bool reform) { return point_pass(std::true_type{}, at, reform).f.matrix(); };
+  S cost_prev = S(3.0e38);
+  Model prev = m;
+  bool prev_fresh = false;
+  for (std::uint32_t it = 0; it < lins; ++it) {  // one linearisation per step (steps <= kMaxRefineIterations)
+    const bool fresh = it == 0 && weights_at_m;  // the caller's W and a are at m: no re-forming
+    const bool last = it + 1 == lins;
+    const Pass p = last ? point_pass(std::true_type{}, m, !fresh) : point_pass(std::false_type{}, m, !fresh);
+    const S cost = p.cost;
     if (it > 0 && cost > cost_prev) {  // the last step did not descend: back to the previous iterate
       m = prev;
+      // H_out of that iterate, at its weights: this pass re-formed W and a at the rejected model,
+      // so they are re-formed at the previous one (the same values, except when that pass used the
+      // caller's weights formed at another rotation: round 0's prior weights, within 2e-4 rad).
+      H_out = fused_normal(prev, !prev_fresh || it > 1);
       return all_finite(m.sigma) && all_finite(m.r_c);
     }
-    const Mat6<double> H = h.matrix();
+    const Mat6<double> H = p.h.matrix();
     Vec6<S> g;
-    g << gt, gu;
+    g << p.gt, p.gu;
     Vec6<S> d;
     if (!solve6(H, g, S(0), d)) return false;
-    H_out = f.matrix();
+    if (last) H_out = p.f.matrix();
     prev = m;
+    prev_fresh = fresh;
     cost_prev = cost;
     Vec3<S> s2 = m.sigma, r2 = m.r_c;
     apply_step(d, m.A, pivot, s2, r2);
     m = make_model(s2, r2);
     const S step2 = static_cast<S>(d.template cast<double>().dot(H * d.template cast<double>()));
-    if (step2 < tol) break;  // converged
+    if (step2 < tol) {  // converged
+      if (!last) H_out = fused_normal(prev, false);  // W and a are still this linearisation's
+      break;
+    }
   }
   // The last step is kept without a new linearisation: H_out is the normal matrix one step (a
   // fraction of a sigma once converged) before the result.
