@@ -99,7 +99,7 @@ void bind_estimation(py::module_& m) {
              if (!ok(s))
                throw py::value_error(std::string("EstimatorConfig: ") + to_string(s) +
                                      " (sample_size 3..20, max_iterations 1..1000, 0 < confidence <= 1, "
-                                     "threshold and sigma > 0, min_inliers >= 3, de_population 4..64, "
+                                     "inlier_threshold_px and pixel_sigma_px in [1e-6, 1e4], min_inliers >= 3, de_population 4..64, "
                                      "de_generations 1..1000, 0 < F <= 2, 0 <= CR <= 1, 0 <= min_inlier_ratio <= 1, "
                                      "max_points up to " + std::to_string(cap::kMaxLandmarks) + ")");
              return c;

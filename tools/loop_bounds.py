@@ -59,6 +59,8 @@ ARGUMENT_BOUNDS = {
     ("src/estimation/motion_estimator.cpp", "stride"): ("kMaxLandmarks", "stride <= count"),
     ("src/estimation/motion_estimator.cpp", "nvalid_"): ("kMaxLandmarks", "nvalid_ <= count (prepare)"),
     ("src/estimation/motion_estimator.cpp", "n"): ("kMaxLandmarks", "index lists of valid points (<= nvalid_)"),
+    ("src/estimation/motion_estimator.cpp", "n_sample"): ("kMaxSampleSize",
+                                                          "the sample size (EstimatorConfig::validate)"),
     ("src/estimation/motion_estimator.cpp", "ninl"): ("kMaxLandmarks", "inlier count <= nvalid_"),
     ("src/estimation/motion_estimator.cpp", "n2"): ("kMaxLandmarks", "inlier count <= nvalid_"),
     ("src/estimation/motion_estimator.cpp", "iters"): ("kMaxRefineIterations", "EstimatorConfig::validate"),

@@ -307,6 +307,18 @@ TEST(BadInput, EstimatorConfigOutOfRange) {
   c = {};
   c.pixel_sigma_px = kNaN;
   EXPECT_EQ(est->configure(kCam, c), Status::kOutOfRange);
+  // Pixel quantities outside [1e-6, 1e4] px: sigma^4 and (threshold / sigma)^2 of the rigidity
+  // pre-test would underflow or overflow (refusing or accepting every sample).
+  c = {};
+  c.pixel_sigma_px = 1e-25;
+  EXPECT_EQ(est->configure(kCam, c), Status::kOutOfRange);
+  c = {};
+  c.inlier_threshold_px = 1e30;
+  EXPECT_EQ(est->configure(kCam, c), Status::kOutOfRange);
+  c = {};
+  c.pixel_sigma_px = 1e-6;
+  c.inlier_threshold_px = 1e4;
+  EXPECT_EQ(est->configure(kCam, c), Status::kOk);
   c = {};
   c.method = EstimatorMethod::kPaper;
   c.de.population = cap::kMaxDePopulation + 1;

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "stereonav/geometry/stereo_covariance.hpp"
 #include "stereonav/geometry/triangulation.hpp"
@@ -57,6 +58,54 @@ const Vec3<double> kSeparations[] = {Vec3<double>(0.0, 0.05, 0.0), Vec3<double>(
 const double kRanges[] = {5.0, 20.0, 80.0};
 
 }  // namespace
+
+// The closed forms of distance2_moments against the same moments from explicit 3x3 matrices:
+// Sigma = Sigma_a + Sigma_b from covariance_from_factors, tr Sigma, v^T Sigma v and tr(Sigma^2)
+// by Eigen products, at points with non-parallel depth directions and a non-negligible lateral
+// term (the Monte Carlo below cannot resolve those terms: they are 1e-3 of the depth terms there).
+TEST(Rigidity, MomentsEqualTheExplicitMatrixForms) {
+  Prng rng(40);
+  for (int k = 0; k < 200; ++k) {
+    const Vec3<double> pa(rng.uniform(1.0, 5.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+    const Vec3<double> pb(rng.uniform(1.0, 5.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+    const Vec3<double> ta(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+    const Vec3<double> tb(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+    const double ha = rng.uniform(0.1, 1.0), hb = rng.uniform(0.1, 1.0), sigma2 = rng.uniform(0.01, 2.0);
+    const Mat3<double> Sig = covariance_from_factors(ta, ha) + covariance_from_factors(tb, hb);
+    const Vec3<double> v = pa - pb;
+    const double mean_noise = sigma2 * Sig.trace();
+    const double var = 4.0 * sigma2 * v.dot(Sig * v) + 2.0 * sigma2 * sigma2 * (Sig * Sig).trace();
+    const Distance2Moments<double> m = distance2_moments(pa, pb, ta, tb, ha, hb, sigma2);
+    EXPECT_NEAR(m.d2, v.squaredNorm() - mean_noise, 1e-12 * (v.squaredNorm() + mean_noise));
+    EXPECT_NEAR(m.var, var, 1e-12 * var);
+  }
+}
+
+// distances_agree: symmetric in the two frames, refuses beyond k sigma, refuses non-finite moments.
+TEST(Rigidity, AgreementTestIsATwoSidedKSigmaTest) {
+  Distance2Moments<double> a, b;
+  a.d2 = 1.0;
+  a.var = 0.5;
+  b.var = 0.5;  // sigma of the difference: 1
+  for (double dd : {-3.9, -1.0, 0.0, 2.0, 3.9}) {
+    b.d2 = 1.0 + dd;
+    EXPECT_TRUE(distances_agree(a, b, 4.0)) << dd;
+    EXPECT_TRUE(distances_agree(b, a, 4.0)) << dd;
+  }
+  for (double dd : {-4.1, 4.1, 50.0}) {
+    b.d2 = 1.0 + dd;
+    EXPECT_FALSE(distances_agree(a, b, 4.0)) << dd;
+    EXPECT_FALSE(distances_agree(b, a, 4.0)) << dd;
+  }
+  b.d2 = 1.0;
+  b.var = std::numeric_limits<double>::infinity();
+  EXPECT_FALSE(distances_agree(a, b, 4.0));
+  b.var = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(distances_agree(a, b, 4.0));
+  b.var = 0.5;
+  b.d2 = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(distances_agree(a, b, 4.0));
+}
 
 // Mean and variance of the measured |p_a - p_b|^2 against the formula at the true points.
 TEST(Rigidity, SquaredDistanceMomentsMatchMonteCarlo) {

@@ -115,8 +115,11 @@ Status EstimatorConfig<S>::validate() const {
   if (sample_size < 3 || sample_size > cap::kMaxSampleSize) return Status::kOutOfRange;
   if (max_iterations < 1 || max_iterations > cap::kMaxRansacIterations) return Status::kOutOfRange;
   if (!(confidence > S(0) && confidence <= S(1))) return Status::kOutOfRange;
-  if (!(inlier_threshold_px > S(0)) || !is_finite(inlier_threshold_px)) return Status::kOutOfRange;
-  if (!(pixel_sigma_px > S(0)) || !is_finite(pixel_sigma_px)) return Status::kOutOfRange;
+  // Pixel quantities within [1e-6, 1e4] px: the rigidity pre-test squares sigma twice (sigma^4) and
+  // the threshold-to-sigma ratio, which must stay finite and non-zero in float (a review finding:
+  // at sigma = 1e-25 px in float every sample was refused, at 1e-20 every one accepted).
+  if (!(inlier_threshold_px >= S(1e-6) && inlier_threshold_px <= S(1e4))) return Status::kOutOfRange;
+  if (!(pixel_sigma_px >= S(1e-6) && pixel_sigma_px <= S(1e4))) return Status::kOutOfRange;
   if (min_inliers < 3 || min_inliers > cap::kMaxLandmarks) return Status::kOutOfRange;
   if (refine_iterations > cap::kMaxRefineIterations) return Status::kOutOfRange;
   if (bundle_iterations > cap::kMaxRefineIterations) return Status::kOutOfRange;
@@ -759,11 +762,11 @@ bool triad_motion(const Vec3<S>& a0, const Vec3<S>& b0, const Vec3<S>& c0, const
 // operations per pair, before the hypothesis is fitted and scored; an all-inlier sample passes
 // it except at a k-sigma event per pair. Fast method only (the paper method fits every sample).
 template <typename S>
-bool MotionEstimator<S>::rigid_sample(const std::uint32_t* sample, std::size_t n) const {
+bool MotionEstimator<S>::rigid_sample(const std::uint32_t* sample, std::size_t n_sample) const {
   const S sigma2 = cfg_.pixel_sigma_px * cfg_.pixel_sigma_px;
   const S k = cfg_.inlier_threshold_px / cfg_.pixel_sigma_px;
-  for (std::size_t x = 0; x < n; ++x) {      // n <= kMaxSampleSize
-    for (std::size_t y = x + 1; y < n; ++y) {  // n <= kMaxSampleSize
+  for (std::size_t x = 0; x < n_sample; ++x) {      // n_sample <= kMaxSampleSize
+    for (std::size_t y = x + 1; y < n_sample; ++y) {  // n_sample <= kMaxSampleSize
       const std::uint32_t a = sample[x], b = sample[y];
       const Distance2Moments<S> m0 = distance2_moments(p0_[a], p0_[b], t0_[a], t0_[b], h0sq_[a], h0sq_[b], sigma2);
       const Distance2Moments<S> m1 = distance2_moments(p1_[a], p1_[b], t1_[a], t1_[b], h1sq_[a], h1sq_[b], sigma2);

@@ -118,11 +118,13 @@ inline Distance2Moments<S> distance2_moments(const Vec3<S>& pa, const Vec3<S>& p
 }
 
 /// Rigidity: the squared distances of one pair of landmarks at two times agree within k standard
-/// deviations of their difference (false for non-finite moments).
+/// deviations of their difference. False when the difference or its variance is not finite.
 template <typename S>
 inline bool distances_agree(const Distance2Moments<S>& m0, const Distance2Moments<S>& m1, S k) {
   const S dd = m1.d2 - m0.d2;
-  return dd * dd <= k * k * (m0.var + m1.var);
+  const S var = m0.var + m1.var;
+  if (!is_finite(dd) || !is_finite(var)) return false;
+  return dd * dd <= k * k * var;
 }
 
 }  // namespace stereonav
