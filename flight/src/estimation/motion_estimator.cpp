@@ -477,7 +477,8 @@ bool MotionEstimator<S>::gauss_newton(Model& m, const Mat3<S>* W, const std::uin
 // second term the iteration converges to the fixed point of re-weighting, which is not the minimum:
 // at 40 m its rotation error median was 1.3x the Cramer-Rao bound against 0.9x (docs/results.md §4).
 // The normal matrix is the Gauss-Newton one (J^T M^-1 J). W and a (out) hold the weights of the
-// last linearisation (one step before the result; a point whose M is not positive definite gets
+// last linearisation (one step before the result, or at the result when its last step was
+// rejected; a point whose M is not positive definite gets
 // W = 0, as in compute_weights). The last step is taken without a new linearisation, so its
 // descent is not checked (docs/results.md section 4).
 template <typename S>
@@ -540,7 +541,6 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
   auto fused_normal = [&](const Model& at, bool reform) { return point_pass(std::true_type{}, at, reform).f.matrix(); };
   S cost_prev = S(3.0e38);
   Model prev = m;
-  bool prev_fresh = false;
   for (std::uint32_t it = 0; it < lins; ++it) {  // one linearisation per step (steps <= kMaxRefineIterations)
     const bool fresh = it == 0 && weights_at_m;  // the caller's W and a are at m: no re-forming
     const bool last = it + 1 == lins;
@@ -549,9 +549,10 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
     if (it > 0 && cost > cost_prev) {  // the last step did not descend: back to the previous iterate
       m = prev;
       // H_out of that iterate, at its weights: this pass re-formed W and a at the rejected model,
-      // so they are re-formed at the previous one (the same values, except when that pass used the
-      // caller's weights formed at another rotation: round 0's prior weights, within 2e-4 rad).
-      H_out = fused_normal(prev, !prev_fresh || it > 1);
+      // so they are re-formed at the returned one (and left there for the caller). The same values
+      // as that iterate's pass, except when it used the caller's weights formed at another
+      // rotation (round 0's prior weights, within 2e-4 rad of it).
+      H_out = fused_normal(prev, true);
       return all_finite(m.sigma) && all_finite(m.r_c);
     }
     const Mat6<double> H = p.h.matrix();
@@ -561,7 +562,6 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
     if (!solve6(H, g, S(0), d)) return false;
     if (last) H_out = p.f.matrix();
     prev = m;
-    prev_fresh = fresh;
     cost_prev = cost;
     Vec3<S> s2 = m.sigma, r2 = m.r_c;
     apply_step(d, m.A, pivot, s2, r2);
