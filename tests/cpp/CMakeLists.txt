@@ -31,6 +31,7 @@ add_executable(stereonav_tests
   test_relative_nav_models.cpp  # issue 7: disparity-space step 2, nonlinear mean
   test_profile_refinement.cpp  # issue 3: the fast method's profile refinement
   test_rigidity.cpp  # issue 3: the rigidity pre-test of the fast method's samples
+  test_lanes.cpp  # issue 3: the two-lane kernels of the estimator's per-point passes
 )
 target_include_directories(stereonav_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stereonav_tests PRIVATE stereonav_core gtest gtest_main)

@@ -16,6 +16,7 @@
 #include "stereonav/geometry/measurement_model.hpp"
 #include "stereonav/geometry/stereo_covariance.hpp"
 #include "stereonav/geometry/triangulation.hpp"
+#include "stereonav/math/lanes.hpp"
 #include "stereonav/math/mrp.hpp"
 
 namespace stereonav {
@@ -37,10 +38,24 @@ inline Mat6<double> assemble_normal(const Mat3<double>& Htt, const Mat3<double>&
 /// The lower triangles of the 3x3 blocks of a symmetric 6x6 normal matrix [[Htt, Htu], [Htu^T, Huu]]
 /// (Htu is full), summed over points in double (see accumulate()). Lower-triangle order
 /// (0,0) (1,0) (1,1) (2,0) (2,1) (2,2). The Cholesky solves read only the lower triangle.
-struct NormalSums {
-  double tt[6] = {0, 0, 0, 0, 0, 0};
-  double tu[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};  //!< row-major
-  double uu[6] = {0, 0, 0, 0, 0, 0};
+/// T = double, or two lanes of double (the lane-wise partial sums of the two-point passes).
+template <typename T>
+struct NormalSumsT {
+  T tt[6] = {};
+  T tu[9] = {};  //!< row-major
+  T uu[6] = {};
+};
+
+struct NormalSums : NormalSumsT<double> {
+  NormalSums() = default;
+  /// The sums of two lanes' partial sums (lane 0 + lane 1).
+  explicit NormalSums(const NormalSumsT<lanes::V2<double>>& l) {
+    for (int k = 0; k < 6; ++k) {
+      tt[k] = l.tt[k][0] + l.tt[k][1];
+      uu[k] = l.uu[k][0] + l.uu[k][1];
+    }
+    for (int k = 0; k < 9; ++k) tu[k] = l.tu[k][0] + l.tu[k][1];
+  }
   /// The full symmetric 6x6 matrix, the upper triangle mirrored from the lower.
   Mat6<double> matrix() const {
     Mat6<double> H;
@@ -57,13 +72,15 @@ struct NormalSums {
 
 /// One point's terms of the weighted normal matrix with J = [-[l x], I] and a symmetric W:
 /// J^T W J = [[-[l x] W [l x], [l x] W], [., W]], in double (see accumulate()). The six distinct
-/// entries of W are read; the 21 lower-triangle sums of NormalSums are updated.
-[[gnu::always_inline]] inline void accumulate_lever(double w00, double w01, double w02, double w11, double w12,
-                                                    double w22, double l0, double l1, double l2, NormalSums& h) {
+/// entries of W are read; the 21 lower-triangle sums of NormalSums are updated (T = double, or two
+/// lanes of double: two points at once). WithUu = false leaves the W block (uu) out.
+template <bool WithUu = true, typename T>
+[[gnu::always_inline]] inline void accumulate_lever(T w00, T w01, T w02, T w11, T w12, T w22, T l0, T l1, T l2,
+                                                    NormalSumsT<T>& h) {
   // [l x] W, row by row
-  const double q00 = l1 * w02 - l2 * w01, q01 = l1 * w12 - l2 * w11, q02 = l1 * w22 - l2 * w12;
-  const double q10 = l2 * w00 - l0 * w02, q11 = l2 * w01 - l0 * w12, q12 = l2 * w02 - l0 * w22;
-  const double q20 = l0 * w01 - l1 * w00, q21 = l0 * w11 - l1 * w01, q22 = l0 * w12 - l1 * w02;
+  const T q00 = l1 * w02 - l2 * w01, q01 = l1 * w12 - l2 * w11, q02 = l1 * w22 - l2 * w12;
+  const T q10 = l2 * w00 - l0 * w02, q11 = l2 * w01 - l0 * w12, q12 = l2 * w02 - l0 * w22;
+  const T q20 = l0 * w01 - l1 * w00, q21 = l0 * w11 - l1 * w01, q22 = l0 * w12 - l1 * w02;
   // -([l x] W [l x])_ij = -(row i of [l x] W) . (column j of [l x]); columns (0, l2, -l1),
   // (-l2, 0, l0), (l1, -l0, 0); lower triangle only
   h.tt[0] -= q01 * l2 - q02 * l1;
@@ -81,17 +98,19 @@ struct NormalSums {
   h.tu[6] += q20;
   h.tu[7] += q21;
   h.tu[8] += q22;
-  h.uu[0] += w00;
-  h.uu[1] += w01;
-  h.uu[2] += w11;
-  h.uu[3] += w02;
-  h.uu[4] += w12;
-  h.uu[5] += w22;
+  if (WithUu) {
+    h.uu[0] += w00;
+    h.uu[1] += w01;
+    h.uu[2] += w11;
+    h.uu[3] += w02;
+    h.uu[4] += w12;
+    h.uu[5] += w22;
+  }
 }
 
 template <typename S>
 [[gnu::always_inline]] inline void accumulate_lever(const Mat3<S>& W, const Vec3<S>& l, NormalSums& h) {
-  accumulate_lever(W(0, 0), W(0, 1), W(0, 2), W(1, 1), W(1, 2), W(2, 2), l(0), l(1), l(2), h);
+  accumulate_lever<true, double>(W(0, 0), W(0, 1), W(0, 2), W(1, 1), W(1, 2), W(2, 2), l(0), l(1), l(2), h);
 }
 
 /// One point's weight W = (h0sq G + a a^T / 2 + Sigma1)^-1 = (A Sigma0 A^T + Sigma1)^-1
@@ -105,6 +124,70 @@ template <typename S>
   for (int i = 0; i < 3; ++i)
     for (int j = i; j < 3; ++j) M(i, j) = h0sq * G(i, j) + (S(0.5) * a(i)) * a(j) + Sigma1(i, j);
   if (!inverse_spd3(M, W)) W.setZero();
+}
+
+/// Row and column of the six distinct entries of a symmetric 3x3 matrix, in the order of
+/// lanes::inverse_spd3: 00 01 02 11 12 22.
+constexpr int kSymRow[6] = {0, 0, 0, 1, 1, 2};
+constexpr int kSymCol[6] = {0, 1, 2, 1, 2, 2};
+
+/// Every entry of a 3x3 matrix in both lanes.
+template <typename S>
+[[gnu::always_inline]] inline void splat3(const Mat3<S>& M, lanes::V2<S> (&out)[3][3]) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) out[r][c] = lanes::splat(M(r, c));
+}
+
+/// point_weight of two points at once (lane 0: point i0, lane 1: point i1): a = A t0 and the six
+/// entries w of W = (h0sq G + a a^T / 2 + Sigma1)^-1, W = 0 in a lane whose matrix is not positive
+/// definite. Am, Gm: A and G = lateral_axes(A) in both lanes.
+template <typename S>
+[[gnu::always_inline]] inline void point_weight_lanes(const lanes::V2<S> (&Am)[3][3], const lanes::V2<S> (&Gm)[3][3],
+                                                      lanes::V2<S> h0, const Vec3<S>& ta, const Vec3<S>& tb,
+                                                      const Mat3<S>& Ca, const Mat3<S>& Cb, lanes::V2<S> (&av)[3],
+                                                      lanes::V2<S> (&w)[6]) {
+  typedef lanes::V2<S> V;
+  const V t[3] = {V{ta(0), tb(0)}, V{ta(1), tb(1)}, V{ta(2), tb(2)}};
+  for (int r = 0; r < 3; ++r) av[r] = Am[r][0] * t[0] + Am[r][1] * t[1] + Am[r][2] * t[2];
+  const V half = lanes::splat(S(0.5));
+  V m[6];
+  for (int j = 0; j < 6; ++j) {
+    const int r = kSymRow[j], c = kSymCol[j];
+    m[j] = h0 * Gm[r][c] + (half * av[r]) * av[c] + V{Ca(r, c), Cb(r, c)};
+  }
+  lanes::inverse_spd3<S>(m, w);
+}
+
+/// Lane ln of (av, w) into one point's a and (full, symmetric) W.
+template <typename S>
+[[gnu::always_inline]] inline void store_weight_lane(const lanes::V2<S> (&av)[3], const lanes::V2<S> (&w)[6], int ln,
+                                                     Vec3<S>& a, Mat3<S>& W) {
+  for (int r = 0; r < 3; ++r) a(r) = av[r][ln];
+  for (int j = 0; j < 6; ++j) W(kSymRow[j], kSymCol[j]) = W(kSymCol[j], kSymRow[j]) = w[j][ln];
+}
+
+/// The six distinct entries of two points' W, one point per lane.
+template <typename S>
+[[gnu::always_inline]] inline void load_weight_lanes(const Mat3<S>& Wa, const Mat3<S>& Wb, lanes::V2<S> (&w)[6]) {
+  for (int j = 0; j < 6; ++j) w[j] = lanes::V2<S>{Wa(kSymRow[j], kSymCol[j]), Wb(kSymRow[j], kSymCol[j])};
+}
+
+/// d^2 = e^T W e of two points (one per lane), e = p1 - A p0 + A r_c: the inlier metric (score(),
+/// inlier_list()). Am: A in both lanes; Arc: A r_c.
+template <typename S>
+[[gnu::always_inline]] inline lanes::V2<S> residual2_lanes(const lanes::V2<S> (&Am)[3][3], const lanes::V2<S> (&Arc)[3],
+                                                          const Vec3<S>& p0a, const Vec3<S>& p0b, const Vec3<S>& p1a,
+                                                          const Vec3<S>& p1b, const Mat3<S>& Wa, const Mat3<S>& Wb) {
+  typedef lanes::V2<S> V;
+  const V x[3] = {V{p0a(0), p0b(0)}, V{p0a(1), p0b(1)}, V{p0a(2), p0b(2)}};
+  V e[3];
+  for (int r = 0; r < 3; ++r) e[r] = V{p1a(r), p1b(r)} - (Am[r][0] * x[0] + Am[r][1] * x[1] + Am[r][2] * x[2]) + Arc[r];
+  V w[6];
+  load_weight_lanes(Wa, Wb, w);
+  const V y0 = w[0] * e[0] + w[1] * e[1] + w[2] * e[2];
+  const V y1 = w[1] * e[0] + w[3] * e[1] + w[4] * e[2];
+  const V y2 = w[2] * e[0] + w[4] * e[1] + w[5] * e[2];
+  return e[0] * y0 + e[1] * y1 + e[2] * y2;
 }
 
 }  // namespace
@@ -220,12 +303,16 @@ Mat3<S> MotionEstimator<S>::lateral_axes(const Mat3<S>& A) const {
 // A Sigma0_i A^T = h0sq_i G + a_i a_i^T / 2, G = lateral_axes(A), a_i = A t0_i (stored in a[i]).
 // A point whose covariance is not positive definite gets W = 0 and so can never be an inlier.
 template <typename S>
-void MotionEstimator<S>::compute_weights(const Mat3<S>& A_in, Mat3<S>* W, Vec3<S>* a) const {
-  const Mat3<S> A = A_in;  // a local copy: the stores to W and a could alias a reference (reloads)
-  const Mat3<S> G = lateral_axes(A);
-  for (std::size_t k = 0; k < nvalid_; ++k) {
-    a[k] = A * t0_[k];
-    point_weight(G, h0sq_[k], a[k], cov1_[k], W[k]);
+void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Mat3<S>* W, Vec3<S>* a) const {
+  lanes::V2<S> Am[3][3], Gm[3][3];  // two points per iteration (math/lanes.hpp)
+  splat3(A, Am);
+  splat3(lateral_axes(A), Gm);
+  for (std::size_t k = 0; k < nvalid_; k += 2) {  // nvalid_ <= kMaxLandmarks
+    const std::size_t k1 = k + 1 < nvalid_ ? k + 1 : k;
+    lanes::V2<S> av[3], w[6];
+    point_weight_lanes(Am, Gm, lanes::V2<S>{h0sq_[k], h0sq_[k1]}, t0_[k], t0_[k1], cov1_[k], cov1_[k1], av, w);
+    store_weight_lane(av, w, 0, a[k], W[k]);
+    if (k1 != k) store_weight_lane(av, w, 1, a[k1], W[k1]);
   }
 }
 
@@ -500,40 +587,79 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
     S cost = S(0);
   };
   auto point_pass = [&](auto with_f, const Model& at, bool reform) {
-    Pass r;  // local sums (not references: W and a are written in the loop)
-    const Mat3<S> A = at.A;
-    const Vec3<S> r_c = at.r_c;
-    const Mat3<S> G = lateral_axes(A);
-    NormalSums h, f;
-    Vec3<S> gt = Vec3<S>::Zero(), gu = Vec3<S>::Zero();
-    S cost = S(0);
-    for (std::size_t k = 0; k < n; ++k) {  // n <= kMaxLandmarks
-      const std::uint32_t i = idx[k];
-      if (reform) {
-        a[i] = A * t0_[i];
-        point_weight(G, h0sq_[i], a[i], cov1_[i], W[i]);
+    // Two points per iteration, one per lane (math/lanes.hpp); all sums are local (not
+    // references: W and a are written in the loop).
+    typedef lanes::V2<S> V;
+    typedef lanes::V2<double> VD;
+    V Am[3][3], Gm[3][3], rc[3], pv[3];
+    splat3(at.A, Am);
+    splat3(lateral_axes(at.A), Gm);
+    for (int r = 0; r < 3; ++r) {
+      rc[r] = lanes::splat(at.r_c(r));
+      pv[r] = lanes::splat(pivot(r));
+    }
+    const V half = lanes::splat(S(0.5));
+    NormalSumsT<VD> h, f;
+    V gt[3] = {}, gu[3] = {}, cost = {};
+    for (std::size_t k = 0; k < n; k += 2) {  // n <= kMaxLandmarks
+      const bool two = k + 1 < n;
+      const std::uint32_t i0 = idx[k], i1 = two ? idx[k + 1] : i0;
+      V p0[3], p1[3], av[3], w[6];
+      for (int r = 0; r < 3; ++r) {
+        p0[r] = V{p0_[i0](r), p0_[i1](r)};
+        p1[r] = V{p1_[i0](r), p1_[i1](r)};
       }
-      const Vec3<S> q = A * (p0_[i] - r_c);
-      const Vec3<S> e = p1_[i] - q;
-      const Vec3<S> y = W[i] * e;
-      const Vec3<S> S0y = h0sq_[i] * (G * y) + S(0.5) * a[i] * a[i].dot(y);  // A Sigma0 A^T y
+      const V h0 = V{h0sq_[i0], h0sq_[i1]};
+      if (reform) {  // a = A t0, W = (h0sq G + a a^T / 2 + Sigma1)^-1 (point_weight)
+        point_weight_lanes(Am, Gm, h0, t0_[i0], t0_[i1], cov1_[i0], cov1_[i1], av, w);
+        store_weight_lane(av, w, 0, a[i0], W[i0]);
+        if (two) store_weight_lane(av, w, 1, a[i1], W[i1]);
+      } else {
+        for (int r = 0; r < 3; ++r) av[r] = V{a[i0](r), a[i1](r)};
+        load_weight_lanes(W[i0], W[i1], w);
+      }
+      if (!two)  // an odd count: the second lane repeats the first point with zero weight
+        for (int j = 0; j < 6; ++j) w[j] = w[j] * V{S(1), S(0)};
+      V q[3], e[3], y[3], s0y[3], l[3];
+      const V d0 = p0[0] - rc[0], d1 = p0[1] - rc[1], d2 = p0[2] - rc[2];
+      for (int r = 0; r < 3; ++r) {
+        q[r] = Am[r][0] * d0 + Am[r][1] * d1 + Am[r][2] * d2;
+        e[r] = p1[r] - q[r];
+      }
+      y[0] = w[0] * e[0] + w[1] * e[1] + w[2] * e[2];
+      y[1] = w[1] * e[0] + w[3] * e[1] + w[4] * e[2];
+      y[2] = w[2] * e[0] + w[4] * e[1] + w[5] * e[2];
+      // A Sigma0 A^T y = h0sq G y + a (a . y) / 2
+      const V ay = av[0] * y[0] + av[1] * y[1] + av[2] * y[2];
+      for (int r = 0; r < 3; ++r)
+        s0y[r] = h0 * (Gm[r][0] * y[0] + Gm[r][1] * y[1] + Gm[r][2] * y[2]) + half * av[r] * ay;
       // The gradient's lever is at the fused landmark, A (P* - r_c) - pivot with P* = p0 + Sigma0 A^T y
       // the two frames' best estimate of the landmark given the motion (so q + S0 y - pivot). The
       // step's normal matrix keeps the lever of p0: with the fused lever in the step too, the steps
       // at 80 m ran down the bas-relief valley to estimates whose curvature gave rotation sigmas of
       // 0.1-0.4 rad (kDegenerate on 6 of 50 good pairs). The reported H_out has the fused lever.
-      const Vec3<S> l = q - pivot;
-      accumulate_lever(W[i], l, h);
-      if constexpr (decltype(with_f)::value) accumulate_lever(W[i], Vec3<S>(l + S0y), f);
-      gt += Vec3<S>(l + S0y).cross(y);
-      gu += y;
-      cost += e.dot(y);
+      for (int r = 0; r < 3; ++r) l[r] = q[r] - pv[r];
+      const VD w0 = lanes::to_double(w[0]), w1 = lanes::to_double(w[1]), w2 = lanes::to_double(w[2]);
+      const VD w3 = lanes::to_double(w[3]), w4 = lanes::to_double(w[4]), w5 = lanes::to_double(w[5]);
+      accumulate_lever<true>(w0, w1, w2, w3, w4, w5, lanes::to_double(l[0]), lanes::to_double(l[1]),
+                             lanes::to_double(l[2]), h);
+      const V lf0 = l[0] + s0y[0], lf1 = l[1] + s0y[1], lf2 = l[2] + s0y[2];
+      if constexpr (decltype(with_f)::value)  // the W block is h's: copied after the loop
+        accumulate_lever<false>(w0, w1, w2, w3, w4, w5, lanes::to_double(lf0), lanes::to_double(lf1),
+                                lanes::to_double(lf2), f);
+      gt[0] += lf1 * y[2] - lf2 * y[1];
+      gt[1] += lf2 * y[0] - lf0 * y[2];
+      gt[2] += lf0 * y[1] - lf1 * y[0];
+      for (int r = 0; r < 3; ++r) gu[r] += y[r];
+      cost += e[0] * y[0] + e[1] * y[1] + e[2] * y[2];
     }
-    r.h = h;
-    r.f = f;
-    r.gt = gt;
-    r.gu = gu;
-    r.cost = cost;
+    Pass r;
+    r.h = NormalSums(h);
+    r.f = NormalSums(f);
+    for (int j = 0; j < 6; ++j) r.f.uu[j] = r.h.uu[j];
+    r.gt = Vec3<S>(gt[0][0] + gt[0][1], gt[1][0] + gt[1][1], gt[2][0] + gt[2][1]);
+    r.gu = Vec3<S>(gu[0][0] + gu[0][1], gu[1][0] + gu[1][1], gu[2][0] + gu[2][1]);
+    r.cost = cost[0] + cost[1];
     return r;
   };
   // The reported normal matrix of a linearisation at `at` whose pass skipped it (the same
@@ -865,21 +991,28 @@ bool MotionEstimator<S>::hypothesis_paper(const std::uint32_t* sample, std::size
 }
 
 // MSAC score with the prior weights: sum_i min(d_i^2, thr^2); counts d_i < thr. Stops early
-// (returns a value >= bail_out) once the partial sum can no longer beat the best so far.
+// (returns a value >= bail_out) once the partial sum can no longer beat the best so far. The
+// metric runs two points at a time (residual2_lanes); the sum is formed point by point.
 template <typename S>
 S MotionEstimator<S>::score(const Model& m, S bail_out, std::uint32_t& inliers) const {
   const S thr2 = cfg_.inlier_threshold_px * cfg_.inlier_threshold_px;
   S sum = S(0);
   inliers = 0;
-  const Vec3<S> Arc = m.A * m.r_c;
-  for (std::size_t k = 0; k < nvalid_; ++k) {
-    const Vec3<S> e = p1_[k] - m.A * p0_[k] + Arc;
-    const S d2 = e.dot(w_prior_[k] * e);
-    if (d2 < thr2) {
-      sum += d2;
-      ++inliers;
-    } else {
-      sum += thr2;
+  lanes::V2<S> Am[3][3], Arc[3];
+  splat3(m.A, Am);
+  const Vec3<S> arc = m.A * m.r_c;
+  for (int r = 0; r < 3; ++r) Arc[r] = lanes::splat(arc(r));
+  for (std::size_t k = 0; k < nvalid_; k += 2) {  // nvalid_ <= kMaxLandmarks
+    const bool two = k + 1 < nvalid_;
+    const std::size_t k1 = two ? k + 1 : k;
+    const lanes::V2<S> d2 = residual2_lanes(Am, Arc, p0_[k], p0_[k1], p1_[k], p1_[k1], w_prior_[k], w_prior_[k1]);
+    for (int ln = 0; ln < (two ? 2 : 1); ++ln) {  // <= 2 lanes
+      if (d2[ln] < thr2) {
+        sum += d2[ln];
+        ++inliers;
+      } else {
+        sum += thr2;
+      }
     }
     if (sum >= bail_out) return sum;
   }
@@ -891,10 +1024,16 @@ template <typename S>
 std::size_t MotionEstimator<S>::inlier_list(const Model& m, const Mat3<S>* W, std::uint32_t* idx) const {
   const S thr2 = cfg_.inlier_threshold_px * cfg_.inlier_threshold_px;
   std::size_t n = 0;
-  const Vec3<S> Arc = m.A * m.r_c;
-  for (std::size_t k = 0; k < nvalid_; ++k) {
-    const Vec3<S> e = p1_[k] - m.A * p0_[k] + Arc;
-    if (e.dot(W[k] * e) < thr2) idx[n++] = static_cast<std::uint32_t>(k);
+  lanes::V2<S> Am[3][3], Arc[3];
+  splat3(m.A, Am);
+  const Vec3<S> arc = m.A * m.r_c;
+  for (int r = 0; r < 3; ++r) Arc[r] = lanes::splat(arc(r));
+  for (std::size_t k = 0; k < nvalid_; k += 2) {  // nvalid_ <= kMaxLandmarks
+    const bool two = k + 1 < nvalid_;
+    const std::size_t k1 = two ? k + 1 : k;
+    const lanes::V2<S> d2 = residual2_lanes(Am, Arc, p0_[k], p0_[k1], p1_[k], p1_[k1], W[k], W[k1]);
+    if (d2[0] < thr2) idx[n++] = static_cast<std::uint32_t>(k);
+    if (two && d2[1] < thr2) idx[n++] = static_cast<std::uint32_t>(k1);
   }
   return n;
 }

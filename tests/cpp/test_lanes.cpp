@@ -1,0 +1,144 @@
+// The two-lane kernels of the estimator's per-point passes (math/lanes.hpp) against the scalar
+// code they replace (geometry/stereo_covariance.hpp inverse_spd3) and Eigen's general inverse:
+// each lane must give the scalar result and refuse exactly what the scalar code refuses,
+// independently of the other lane.
+#include <gtest/gtest.h>
+
+#include <Eigen/LU>
+#include <cmath>
+#include <limits>
+
+#include "stereonav/geometry/stereo_covariance.hpp"
+#include "stereonav/math/lanes.hpp"
+#include "stereonav/math/prng.hpp"
+
+using namespace stereonav;
+
+namespace {
+
+constexpr int kRow[6] = {0, 0, 0, 1, 1, 2};
+constexpr int kCol[6] = {0, 1, 2, 1, 2, 2};
+
+template <typename S>
+void pack(const Mat3<S>& a, const Mat3<S>& b, lanes::V2<S> (&m)[6]) {
+  for (int j = 0; j < 6; ++j) m[j] = lanes::V2<S>{a(kRow[j], kCol[j]), b(kRow[j], kCol[j])};
+}
+
+template <typename S>
+Mat3<S> lane_matrix(const lanes::V2<S> (&r)[6], int ln) {
+  Mat3<S> M;
+  for (int j = 0; j < 6; ++j) M(kRow[j], kCol[j]) = M(kCol[j], kRow[j]) = r[j][ln];
+  return M;
+}
+
+// A random SPD matrix shaped like the estimator's residual covariances: a long depth axis
+// (up to 1e5 times the lateral variance) in a random direction.
+Mat3<double> random_spd(Prng& rng) {
+  const Vec3<double> t(rng.normal<double>(), rng.normal<double>(), rng.normal<double>());
+  const double lateral = std::pow(10.0, rng.uniform(-8.0, -2.0));
+  const double depth = lateral * std::pow(10.0, rng.uniform(0.0, 5.0));
+  Mat3<double> M = Mat3<double>::Identity() * lateral + t.normalized() * t.normalized().transpose() * depth;
+  M(0, 1) += 0.1 * lateral;
+  M(1, 0) = M(0, 1);
+  return M;
+}
+
+}  // namespace
+
+TEST(Lanes, InverseSpd3AgreesWithTheScalarAndWithEigen) {
+  Prng rng(41);
+  for (int trial = 0; trial < 2000; ++trial) {
+    const Mat3<double> a = random_spd(rng), b = random_spd(rng);
+    lanes::V2<double> m[6], r[6];
+    pack(a, b, m);
+    const lanes::M2<double> ok = lanes::inverse_spd3<double>(m, r);
+    Mat3<double> sa, sb;
+    ASSERT_TRUE(inverse_spd3(a, sa));
+    ASSERT_TRUE(inverse_spd3(b, sb));
+    ASSERT_NE(ok[0], 0);
+    ASSERT_NE(ok[1], 0);
+    const Mat3<double> la = lane_matrix<double>(r, 0), lb = lane_matrix<double>(r, 1);
+    // the same operations in the same order: equal to the scalar result up to a*b+c contraction
+    EXPECT_LE((la - sa).norm(), 1e-13 * sa.norm()) << trial;
+    EXPECT_LE((lb - sb).norm(), 1e-13 * sb.norm()) << trial;
+    // and an inverse: Eigen's LU on the full matrix (condition numbers up to ~1e5)
+    EXPECT_LE((la - a.inverse()).norm(), 1e-9 * la.norm()) << trial;
+    // (the residual of the identity scales with the condition number |a| |a^-1|)
+    EXPECT_LE((la * a - Mat3<double>::Identity()).norm(), 1e-11 * a.norm() * la.norm()) << trial;
+  }
+}
+
+TEST(Lanes, InverseSpd3RefusesWhatTheScalarRefusesLaneByLane) {
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
+  const Mat3<double> good = (Mat3<double>() << 4, 1, 0, 1, 3, 0.5, 0, 0.5, 2).finished();
+  Mat3<double> indefinite = good;
+  indefinite(2, 2) = -2;
+  Mat3<double> singular = Mat3<double>::Zero();
+  singular(0, 0) = 1;
+  Mat3<double> with_nan = good;
+  with_nan(1, 2) = with_nan(2, 1) = nan;
+  Mat3<double> with_inf = good;
+  with_inf(0, 0) = inf;
+  const Mat3<double> denormal_det = Mat3<double>::Identity() * 1e-110;  // det 1e-330 (a fuzz finding)
+  Mat3<double> huge = Mat3<double>::Identity() * 1e-300;  // inverse entries overflow
+  huge(0, 0) = 1.0;
+  const Mat3<double> bad[] = {indefinite, singular, with_nan, with_inf, denormal_det, huge};
+  for (const Mat3<double>& x : bad) {
+    Mat3<double> s;
+    ASSERT_FALSE(inverse_spd3(x, s));
+    for (int ln = 0; ln < 2; ++ln) {  // the bad matrix in either lane, the good one in the other
+      lanes::V2<double> m[6], r[6];
+      if (ln == 0) {
+        pack(x, good, m);
+      } else {
+        pack(good, x, m);
+      }
+      const lanes::M2<double> ok = lanes::inverse_spd3<double>(m, r);
+      EXPECT_EQ(ok[ln], 0);
+      EXPECT_NE(ok[1 - ln], 0);
+      EXPECT_EQ(lane_matrix<double>(r, ln), Mat3<double>::Zero());  // refused lanes are cleared, never NaN
+      Mat3<double> sg;
+      ASSERT_TRUE(inverse_spd3(good, sg));
+      EXPECT_LE((lane_matrix<double>(r, 1 - ln) - sg).norm(), 1e-14 * sg.norm());
+    }
+  }
+}
+
+TEST(Lanes, FloatLanesAgreeWithTheScalarFloatCode) {
+  Prng rng(43);
+  for (int trial = 0; trial < 500; ++trial) {
+    const Mat3<float> a = random_spd(rng).cast<float>(), b = random_spd(rng).cast<float>();
+    lanes::V2<float> m[6], r[6];
+    pack(a, b, m);
+    const lanes::M2<float> ok = lanes::inverse_spd3<float>(m, r);
+    Mat3<float> sa, sb;
+    const bool oka = inverse_spd3(a, sa), okb = inverse_spd3(b, sb);
+    EXPECT_EQ(ok[0] != 0, oka) << trial;
+    EXPECT_EQ(ok[1] != 0, okb) << trial;
+    if (oka) {
+      EXPECT_LE((lane_matrix<float>(r, 0) - sa).norm(), 1e-5f * sa.norm()) << trial;
+    }
+    if (okb) {
+      EXPECT_LE((lane_matrix<float>(r, 1) - sb).norm(), 1e-5f * sb.norm()) << trial;
+    }
+  }
+}
+
+TEST(Lanes, FiniteAndSelect) {
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
+  const double big = std::numeric_limits<double>::max();
+  const lanes::V2<double> x[] = {{1.0, nan}, {inf, -big}, {-inf, 0.0}};
+  const bool want[][2] = {{true, false}, {false, true}, {false, true}};
+  for (int k = 0; k < 3; ++k) {
+    const lanes::M2<double> f = lanes::finite<double>(x[k]);
+    for (int ln = 0; ln < 2; ++ln) EXPECT_EQ(f[ln] != 0, want[k][ln]) << k << " " << ln;
+    const lanes::V2<double> s = lanes::select<double>(f, x[k]);
+    for (int ln = 0; ln < 2; ++ln) {
+      if (want[k][ln]) {
+        EXPECT_EQ(s[ln], x[k][ln]);
+      } else {
+        EXPECT_EQ(s[ln], 0.0);  // NaN and Inf lanes cleared
+      }
+    }
+  }
+}
