@@ -111,7 +111,7 @@ TEST(Lanes, FloatLanesAgreeWithTheScalarFloatCode) {
     lanes::V2<float> m[6], r[6];
     pack(a, b, m);
     const lanes::M2<float> ok = lanes::inverse_spd3<float>(m, r);
-    Mat3<float> sa, sb;
+    Mat3<float> sa = Mat3<float>::Zero(), sb = Mat3<float>::Zero();
     const bool oka = inverse_spd3(a, sa), okb = inverse_spd3(b, sb);
     EXPECT_EQ(ok[0] != 0, oka) << trial;
     EXPECT_EQ(ok[1] != 0, okb) << trial;

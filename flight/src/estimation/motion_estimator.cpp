@@ -108,24 +108,6 @@ template <bool WithUu = true, typename T>
   }
 }
 
-template <typename S>
-[[gnu::always_inline]] inline void accumulate_lever(const Mat3<S>& W, const Vec3<S>& l, NormalSums& h) {
-  accumulate_lever<true, double>(W(0, 0), W(0, 1), W(0, 2), W(1, 1), W(1, 2), W(2, 2), l(0), l(1), l(2), h);
-}
-
-/// One point's weight W = (h0sq G + a a^T / 2 + Sigma1)^-1 = (A Sigma0 A^T + Sigma1)^-1
-/// (compute_weights), W = 0 when that matrix is not positive definite. Only the upper triangle is
-/// formed, entry by entry: it is all inverse_spd3 reads, and Eigen's outer product a a^T zeroed a
-/// temporary (a memset call per point) before filling it.
-template <typename S>
-[[gnu::always_inline]] inline void point_weight(const Mat3<S>& G, S h0sq, const Vec3<S>& a, const Mat3<S>& Sigma1,
-                                                Mat3<S>& W) {
-  Mat3<S> M;
-  for (int i = 0; i < 3; ++i)
-    for (int j = i; j < 3; ++j) M(i, j) = h0sq * G(i, j) + (S(0.5) * a(i)) * a(j) + Sigma1(i, j);
-  if (!inverse_spd3(M, W)) W.setZero();
-}
-
 /// Row and column of the six distinct entries of a symmetric 3x3 matrix, in the order of
 /// lanes::inverse_spd3: 00 01 02 11 12 22.
 constexpr int kSymRow[6] = {0, 0, 0, 1, 1, 2};
@@ -138,9 +120,10 @@ template <typename S>
     for (int c = 0; c < 3; ++c) out[r][c] = lanes::splat(M(r, c));
 }
 
-/// point_weight of two points at once (lane 0: point i0, lane 1: point i1): a = A t0 and the six
-/// entries w of W = (h0sq G + a a^T / 2 + Sigma1)^-1, W = 0 in a lane whose matrix is not positive
-/// definite. Am, Gm: A and G = lateral_axes(A) in both lanes.
+/// One point's weight W = (h0sq G + a a^T / 2 + Sigma1)^-1 = (A Sigma0 A^T + Sigma1)^-1
+/// (compute_weights), for two points at once (lane 0: ta, Ca; lane 1: tb, Cb): a = A t0 and the
+/// six distinct entries w of W, W = 0 in a lane whose matrix is not positive definite. Am, Gm: A
+/// and G = lateral_axes(A) in both lanes.
 template <typename S>
 [[gnu::always_inline]] inline void point_weight_lanes(const lanes::V2<S> (&Am)[3][3], const lanes::V2<S> (&Gm)[3][3],
                                                       lanes::V2<S> h0, const Vec3<S>& ta, const Vec3<S>& tb,
@@ -335,25 +318,49 @@ typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& 
   // exceeds float's precision, and a float H came out indefinite on good pairs (aarch64 and clang
   // float builds; MotionEstimator.FloatBuildAgreesWithDouble). Each term is PSD when formed in
   // double from the float q and W.
-  NormalSums h;
-  Vec3<S> gt = Vec3<S>::Zero(), gu = Vec3<S>::Zero();
-  S cost = S(0);
-  for (std::size_t k = 0; k < n; ++k) {
-    const std::uint32_t i = idx[k];
-    const Vec3<S> q = m.A * (p0_[i] - m.r_c);
-    const Vec3<S> e = p1_[i] - q;
-    const Mat3<S>& Wi = W[i];
-    const Vec3<S> We = Wi * e;
-    const Vec3<S> l = q - pivot;  // lever about the pivot (see apply_step)
-    accumulate_lever(Wi, l, h);
-    gt += l.cross(We);           // J_theta^T W e
-    gu += We;
-    cost += e.dot(We);
+  // Two points per iteration, one per lane (math/lanes.hpp), as in profile_gauss_newton.
+  typedef lanes::V2<S> V;
+  typedef lanes::V2<double> VD;
+  V Am[3][3], rc[3], pv[3];
+  splat3(m.A, Am);
+  for (int r = 0; r < 3; ++r) {
+    rc[r] = lanes::splat(m.r_c(r));
+    pv[r] = lanes::splat(pivot(r));
+  }
+  NormalSumsT<VD> h;
+  V gt[3] = {}, gu[3] = {}, cost = {};
+  for (std::size_t k = 0; k < n; k += 2) {  // n <= kMaxLandmarks
+    const bool two = k + 1 < n;
+    const std::uint32_t i0 = idx[k], i1 = two ? idx[k + 1] : i0;
+    V w[6];
+    load_weight_lanes(W[i0], W[i1], w);
+    if (!two)  // an odd count: the second lane repeats the first point with zero weight
+      for (int j = 0; j < 6; ++j) w[j] = w[j] * V{S(1), S(0)};
+    const V d0 = V{p0_[i0](0), p0_[i1](0)} - rc[0], d1 = V{p0_[i0](1), p0_[i1](1)} - rc[1];
+    const V d2 = V{p0_[i0](2), p0_[i1](2)} - rc[2];
+    V q[3], e[3], y[3], l[3];
+    for (int r = 0; r < 3; ++r) {
+      q[r] = Am[r][0] * d0 + Am[r][1] * d1 + Am[r][2] * d2;
+      e[r] = V{p1_[i0](r), p1_[i1](r)} - q[r];
+      l[r] = q[r] - pv[r];  // lever about the pivot (see apply_step)
+    }
+    y[0] = w[0] * e[0] + w[1] * e[1] + w[2] * e[2];  // W e
+    y[1] = w[1] * e[0] + w[3] * e[1] + w[4] * e[2];
+    y[2] = w[2] * e[0] + w[4] * e[1] + w[5] * e[2];
+    accumulate_lever<true>(lanes::to_double(w[0]), lanes::to_double(w[1]), lanes::to_double(w[2]),
+                           lanes::to_double(w[3]), lanes::to_double(w[4]), lanes::to_double(w[5]),
+                           lanes::to_double(l[0]), lanes::to_double(l[1]), lanes::to_double(l[2]), h);
+    gt[0] += l[1] * y[2] - l[2] * y[1];  // J_theta^T W e
+    gt[1] += l[2] * y[0] - l[0] * y[2];
+    gt[2] += l[0] * y[1] - l[1] * y[0];
+    for (int r = 0; r < 3; ++r) gu[r] += y[r];
+    cost += e[0] * y[0] + e[1] * y[1] + e[2] * y[2];
   }
   System s;
-  s.H = h.matrix();
-  s.g << gt, gu;
-  s.cost = cost;
+  s.H = NormalSums(h).matrix();
+  s.g << gt[0][0] + gt[0][1], gt[1][0] + gt[1][1], gt[2][0] + gt[2][1], gu[0][0] + gu[0][1], gu[1][0] + gu[1][1],
+      gu[2][0] + gu[2][1];
+  s.cost = cost[0] + cost[1];
   return s;
 }
 
