@@ -901,9 +901,15 @@ bool MotionEstimator<S>::rigid_sample(const std::uint32_t* sample, std::size_t n
   for (std::size_t x = 0; x < n_sample; ++x) {      // n_sample <= kMaxSampleSize
     for (std::size_t y = x + 1; y < n_sample; ++y) {  // n_sample <= kMaxSampleSize
       const std::uint32_t a = sample[x], b = sample[y];
-      const Distance2Moments<S> m0 = distance2_moments(p0_[a], p0_[b], t0_[a], t0_[b], h0sq_[a], h0sq_[b], sigma2);
-      const Distance2Moments<S> m1 = distance2_moments(p1_[a], p1_[b], t1_[a], t1_[b], h1sq_[a], h1sq_[b], sigma2);
-      if (!distances_agree(m0, m1, k)) return false;
+      // the pair's moments at t (lane 0) and at t + 1 (lane 1) in one pass (math/lanes.hpp)
+      typedef lanes::V2<S> V;
+      const V pa[3] = {V{p0_[a](0), p1_[a](0)}, V{p0_[a](1), p1_[a](1)}, V{p0_[a](2), p1_[a](2)}};
+      const V pb[3] = {V{p0_[b](0), p1_[b](0)}, V{p0_[b](1), p1_[b](1)}, V{p0_[b](2), p1_[b](2)}};
+      const V ta[3] = {V{t0_[a](0), t1_[a](0)}, V{t0_[a](1), t1_[a](1)}, V{t0_[a](2), t1_[a](2)}};
+      const V tb[3] = {V{t0_[b](0), t1_[b](0)}, V{t0_[b](1), t1_[b](1)}, V{t0_[b](2), t1_[b](2)}};
+      const Distance2Moments<V> m = distance2_moments_of<S, V>(pa, pb, ta, tb, V{h0sq_[a], h1sq_[a]},
+                                                               V{h0sq_[b], h1sq_[b]}, lanes::splat(sigma2));
+      if (!distances_agree(m.d2[0], m.var[0], m.d2[1], m.var[1], k)) return false;
     }
   }
   return true;

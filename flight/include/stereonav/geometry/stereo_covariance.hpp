@@ -95,36 +95,55 @@ inline bool inverse_spd3(const Mat3<S>& M, Mat3<S>& out) {
 /// the moments right when the depth noise is as large as the separation (tens of metres of range).
 template <typename S>
 struct Distance2Moments {
-  S d2 = S(0);   //!< [m^2] measured |v|^2 minus the noise mean sigma^2 tr Sigma
-  S var = S(0);  //!< [m^4] its variance (moments evaluated at the measured v)
+  S d2{};   //!< [m^2] measured |v|^2 minus the noise mean sigma^2 tr Sigma
+  S var{};  //!< [m^4] its variance (moments evaluated at the measured v)
 };
+
+/// The moments above on plain arrays of T = S, or of two lanes of S (math/lanes.hpp; the
+/// estimator's pre-test forms a pair's moments at t and at t + 1 in one pass).
+template <typename S, typename T>
+inline Distance2Moments<T> distance2_moments_of(const T (&pa)[3], const T (&pb)[3], const T (&ta)[3], const T (&tb)[3],
+                                                T hsq_a, T hsq_b, T sigma2) {
+  const T v0 = pa[0] - pb[0], v1 = pa[1] - pb[1], v2 = pa[2] - pb[2];
+  const T s = hsq_a + hsq_b;
+  const T va = v0 * ta[0] + v1 * ta[1] + v2 * ta[2], vb = v0 * tb[0] + v1 * tb[1] + v2 * tb[2];
+  const T half = T{} + S(0.5), quarter = T{} + S(0.25);
+  const T vSv = s * (half * v1 * v1 + v2 * v2) + half * (va * va + vb * vb);
+  const T tDa = half * ta[1] * ta[1] + ta[2] * ta[2], tDb = half * tb[1] * tb[1] + tb[2] * tb[2];
+  const T naa = ta[0] * ta[0] + ta[1] * ta[1] + ta[2] * ta[2];
+  const T nbb = tb[0] * tb[0] + tb[1] * tb[1] + tb[2] * tb[2];
+  const T nab = ta[0] * tb[0] + ta[1] * tb[1] + ta[2] * tb[2];
+  // tr(Sigma^2) = s^2 tr(D^2) + s (t_a^T D t_a + t_b^T D t_b) + (|t_a|^4 + |t_b|^4 + 2 (t_a . t_b)^2) / 4
+  const T two = T{} + S(2);
+  const T trSS = s * s * (T{} + S(1.25)) + s * (tDa + tDb) + quarter * (naa * naa + nbb * nbb + two * nab * nab);
+  const T trS = (T{} + S(1.5)) * s + half * (naa + nbb);
+  Distance2Moments<T> m;
+  m.d2 = v0 * v0 + v1 * v1 + v2 * v2 - sigma2 * trS;
+  m.var = (T{} + S(4)) * sigma2 * vSv + two * sigma2 * sigma2 * trSS;
+  return m;
+}
 
 template <typename S>
 inline Distance2Moments<S> distance2_moments(const Vec3<S>& pa, const Vec3<S>& pb, const Vec3<S>& ta,
                                              const Vec3<S>& tb, S hsq_a, S hsq_b, S sigma2) {
-  const Vec3<S> v = pa - pb;
-  const S s = hsq_a + hsq_b;
-  const S va = v.dot(ta), vb = v.dot(tb);
-  const S vSv = s * (S(0.5) * v(1) * v(1) + v(2) * v(2)) + S(0.5) * (va * va + vb * vb);
-  const S tDa = S(0.5) * ta(1) * ta(1) + ta(2) * ta(2), tDb = S(0.5) * tb(1) * tb(1) + tb(2) * tb(2);
-  const S naa = ta.squaredNorm(), nbb = tb.squaredNorm(), nab = ta.dot(tb);
-  // tr(Sigma^2) = s^2 tr(D^2) + s (t_a^T D t_a + t_b^T D t_b) + (|t_a|^4 + |t_b|^4 + 2 (t_a . t_b)^2) / 4
-  const S trSS = s * s * S(1.25) + s * (tDa + tDb) + S(0.25) * (naa * naa + nbb * nbb + S(2) * nab * nab);
-  const S trS = S(1.5) * s + S(0.5) * (naa + nbb);
-  Distance2Moments<S> m;
-  m.d2 = v.squaredNorm() - sigma2 * trS;
-  m.var = S(4) * sigma2 * vSv + S(2) * sigma2 * sigma2 * trSS;
-  return m;
+  const S a[3] = {pa(0), pa(1), pa(2)}, b[3] = {pb(0), pb(1), pb(2)};
+  const S u[3] = {ta(0), ta(1), ta(2)}, w[3] = {tb(0), tb(1), tb(2)};
+  return distance2_moments_of<S, S>(a, b, u, w, hsq_a, hsq_b, sigma2);
 }
 
 /// Rigidity: the squared distances of one pair of landmarks at two times agree within k standard
 /// deviations of their difference. False when the difference or its variance is not finite.
 template <typename S>
-inline bool distances_agree(const Distance2Moments<S>& m0, const Distance2Moments<S>& m1, S k) {
-  const S dd = m1.d2 - m0.d2;
-  const S var = m0.var + m1.var;
+inline bool distances_agree(S d2_0, S var_0, S d2_1, S var_1, S k) {
+  const S dd = d2_1 - d2_0;
+  const S var = var_0 + var_1;
   if (!is_finite(dd) || !is_finite(var)) return false;
   return dd * dd <= k * k * var;
+}
+
+template <typename S>
+inline bool distances_agree(const Distance2Moments<S>& m0, const Distance2Moments<S>& m1, S k) {
+  return distances_agree(m0.d2, m0.var, m1.d2, m1.var, k);
 }
 
 }  // namespace stereonav
