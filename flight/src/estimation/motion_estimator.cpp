@@ -1019,7 +1019,8 @@ S MotionEstimator<S>::score(const Model& m, S bail_out, std::uint32_t& inliers) 
     const bool two = k + 1 < nvalid_;
     const std::size_t k1 = two ? k + 1 : k;
     const lanes::V2<S> d2 = residual2_lanes(Am, Arc, p0_[k], p0_[k1], p1_[k], p1_[k1], w_prior_[k], w_prior_[k1]);
-    for (int ln = 0; ln < (two ? 2 : 1); ++ln) {  // <= 2 lanes
+    for (int ln = 0; ln < 2; ++ln) {
+      if (ln == 1 && !two) break;  // an odd count: the second lane repeats the first point
       if (d2[ln] < thr2) {
         sum += d2[ln];
         ++inliers;
