@@ -10,7 +10,7 @@ from __future__ import annotations
 # inliers) within issue 3's budget of 4 M callgrind instructions per frame pair (60 landmarks,
 # w = 0.75): n = 3 (the paper's n <= 5), the adaptive stop at the default confidence 0.999,
 # DE/rand/1/bin with NP = 8 and G = 8 per sample, F = 0.7, CR = 0.9, and a final DE of G = 20
-# on all inliers. 3.0 M instructions at 80 m and 3.5 M at 20 m (x86-64; docs/results.md §4), and
+# on all inliers. 2.95 M instructions at 80 m and 3.22 M at 20 m (x86-64; docs/results.md §4), and
 # at 80 m -- the only range paper 000 reports figures for (§5: maximum errors 1.2 m and 0.2° at
 # the initial 80 m) -- the same accuracy as the paper method at its study budget (NP 20, G 30,
 # refinement G 40, 7x the instructions): docs/results.md §1.
