@@ -31,17 +31,33 @@ Mat3<S> lane_matrix(const lanes::V2<S> (&r)[6], int ln) {
   return M;
 }
 
-// A random SPD matrix shaped like the estimator's residual covariances: a long depth axis
-// (up to 1e5 times the lateral variance) in a random direction.
-Mat3<double> random_spd(Prng& rng) {
+// A random SPD matrix shaped like the estimator's residual covariances: a long depth axis (up to
+// 10^max_log_ratio times the lateral variance; 1e5 at 80 m) in a random direction.
+Mat3<double> random_spd(Prng& rng, double max_log_ratio = 5.0) {
   const Vec3<double> t(rng.normal<double>(), rng.normal<double>(), rng.normal<double>());
   const double lateral = std::pow(10.0, rng.uniform(-8.0, -2.0));
-  const double depth = lateral * std::pow(10.0, rng.uniform(0.0, 5.0));
+  const double depth = lateral * std::pow(10.0, rng.uniform(0.0, max_log_ratio));
   Mat3<double> M = Mat3<double>::Identity() * lateral + t.normalized() * t.normalized().transpose() * depth;
   M(0, 1) += 0.1 * lateral;
   M(1, 0) = M(0, 1);
   return M;
 }
+
+// Two evaluations of the adjugate that group its products differently (a*b+c contracted into one
+// rounding or not: aarch64 FMADD) differ by up to ~eps * kappa^2 relative, kappa = |M| |M^-1| the
+// condition number, through the cancellations in the cofactors and the determinant.
+template <typename S>
+S grouping_tolerance(const Mat3<S>& M, const Mat3<S>& inv) {
+  const S kappa = M.norm() * inv.norm();
+  return S(8) * std::numeric_limits<S>::epsilon() * kappa * kappa;
+}
+
+// x86-64 without FMA: no contraction, so the lanes and the scalar code round identically.
+#if defined(__x86_64__) && !defined(__FMA__)
+constexpr bool kExactGrouping = true;
+#else
+constexpr bool kExactGrouping = false;
+#endif
 
 }  // namespace
 
@@ -58,11 +74,18 @@ TEST(Lanes, InverseSpd3AgreesWithTheScalarAndWithEigen) {
     ASSERT_NE(ok[0], 0);
     ASSERT_NE(ok[1], 0);
     const Mat3<double> la = lane_matrix<double>(r, 0), lb = lane_matrix<double>(r, 1);
-    // the same operations in the same order: equal to the scalar result up to a*b+c contraction
-    EXPECT_LE((la - sa).norm(), 1e-13 * sa.norm()) << trial;
-    EXPECT_LE((lb - sb).norm(), 1e-13 * sb.norm()) << trial;
-    // and an inverse: Eigen's LU on the full matrix (condition numbers up to ~1e5)
-    EXPECT_LE((la - a.inverse()).norm(), 1e-9 * la.norm()) << trial;
+    // the same operations in the same order as the scalar inverse_spd3: on x86-64 (SSE2, no
+    // a*b+c contraction) bit for bit; elsewhere the compiler may contract the two differently
+    if (kExactGrouping) {
+      EXPECT_EQ(la, sa) << trial;
+      EXPECT_EQ(lb, sb) << trial;
+    } else {
+      EXPECT_LE((la - sa).norm(), grouping_tolerance(a, sa) * sa.norm()) << trial;
+      EXPECT_LE((lb - sb).norm(), grouping_tolerance(b, sb) * sb.norm()) << trial;
+    }
+    // and an inverse: Eigen's LU on the full matrix (condition numbers up to ~1e5; LU and the
+    // adjugate round differently, at the scale of grouping_tolerance)
+    EXPECT_LE((la - a.inverse()).norm(), grouping_tolerance(a, sa) * la.norm()) << trial;
     // (the residual of the identity scales with the condition number |a| |a^-1|)
     EXPECT_LE((la * a - Mat3<double>::Identity()).norm(), 1e-11 * a.norm() * la.norm()) << trial;
   }
@@ -79,10 +102,13 @@ TEST(Lanes, InverseSpd3RefusesWhatTheScalarRefusesLaneByLane) {
   with_nan(1, 2) = with_nan(2, 1) = nan;
   Mat3<double> with_inf = good;
   with_inf(0, 0) = inf;
-  const Mat3<double> denormal_det = Mat3<double>::Identity() * 1e-110;  // det 1e-330 (a fuzz finding)
-  Mat3<double> huge = Mat3<double>::Identity() * 1e-300;  // inverse entries overflow
-  huge(0, 0) = 1.0;
-  const Mat3<double> bad[] = {indefinite, singular, with_nan, with_inf, denormal_det, huge};
+  const Mat3<double> zero_det = Mat3<double>::Identity() * 1e-110;  // det 1e-330 rounds to 0
+  // det 1e-312: positive and denormal, so 1/det overflows (the fuzz finding; the finite(1/det) test)
+  const Mat3<double> denormal_det = Mat3<double>::Identity() * 1e-104;
+  // det 1e-110 and 1/det finite, but the entry 1/a = 1e310 overflows (the finite-sum test)
+  Mat3<double> huge_entry = Mat3<double>::Zero();
+  huge_entry.diagonal() << 1e-310, 1e100, 1e100;
+  const Mat3<double> bad[] = {indefinite, singular, with_nan, with_inf, zero_det, denormal_det, huge_entry};
   for (const Mat3<double>& x : bad) {
     Mat3<double> s;
     ASSERT_FALSE(inverse_spd3(x, s));
@@ -97,6 +123,7 @@ TEST(Lanes, InverseSpd3RefusesWhatTheScalarRefusesLaneByLane) {
       EXPECT_EQ(ok[ln], 0);
       EXPECT_NE(ok[1 - ln], 0);
       EXPECT_EQ(lane_matrix<double>(r, ln), Mat3<double>::Zero());  // refused lanes are cleared, never NaN
+      for (int j = 0; j < 6; ++j) EXPECT_FALSE(std::signbit(r[j][ln]));  // to +0
       Mat3<double> sg;
       ASSERT_TRUE(inverse_spd3(good, sg));
       EXPECT_LE((lane_matrix<double>(r, 1 - ln) - sg).norm(), 1e-14 * sg.norm());
@@ -107,7 +134,8 @@ TEST(Lanes, InverseSpd3RefusesWhatTheScalarRefusesLaneByLane) {
 TEST(Lanes, FloatLanesAgreeWithTheScalarFloatCode) {
   Prng rng(43);
   for (int trial = 0; trial < 500; ++trial) {
-    const Mat3<float> a = random_spd(rng).cast<float>(), b = random_spd(rng).cast<float>();
+    // condition numbers up to ~1e2: at the 1e5 of the double test, float's adjugate has no digit left
+    const Mat3<float> a = random_spd(rng, 2.0).cast<float>(), b = random_spd(rng, 2.0).cast<float>();
     lanes::V2<float> m[6], r[6];
     pack(a, b, m);
     const lanes::M2<float> ok = lanes::inverse_spd3<float>(m, r);
@@ -115,11 +143,13 @@ TEST(Lanes, FloatLanesAgreeWithTheScalarFloatCode) {
     const bool oka = inverse_spd3(a, sa), okb = inverse_spd3(b, sb);
     EXPECT_EQ(ok[0] != 0, oka) << trial;
     EXPECT_EQ(ok[1] != 0, okb) << trial;
-    if (oka) {
-      EXPECT_LE((lane_matrix<float>(r, 0) - sa).norm(), 1e-5f * sa.norm()) << trial;
-    }
-    if (okb) {
-      EXPECT_LE((lane_matrix<float>(r, 1) - sb).norm(), 1e-5f * sb.norm()) << trial;
+    ASSERT_TRUE(oka && okb) << trial;
+    if (kExactGrouping) {
+      EXPECT_EQ(lane_matrix<float>(r, 0), sa) << trial;
+      EXPECT_EQ(lane_matrix<float>(r, 1), sb) << trial;
+    } else {
+      EXPECT_LE((lane_matrix<float>(r, 0) - sa).norm(), grouping_tolerance(a, sa) * sa.norm()) << trial;
+      EXPECT_LE((lane_matrix<float>(r, 1) - sb).norm(), grouping_tolerance(b, sb) * sb.norm()) << trial;
     }
   }
 }
@@ -137,7 +167,8 @@ TEST(Lanes, FiniteAndSelect) {
       if (want[k][ln]) {
         EXPECT_EQ(s[ln], x[k][ln]);
       } else {
-        EXPECT_EQ(s[ln], 0.0);  // NaN and Inf lanes cleared
+        EXPECT_EQ(s[ln], 0.0);  // NaN and Inf lanes cleared, to +0
+        EXPECT_FALSE(std::signbit(s[ln]));
       }
     }
   }

@@ -334,8 +334,8 @@ typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& 
     const std::uint32_t i0 = idx[k], i1 = two ? idx[k + 1] : i0;
     V w[6];
     load_weight_lanes(W[i0], W[i1], w);
-    if (!two)  // an odd count: the second lane repeats the first point with zero weight
-      for (int j = 0; j < 6; ++j) w[j] = w[j] * V{S(1), S(0)};
+    if (!two)  // an odd count: the second lane repeats the first point with W = +0 (cleared, not multiplied: 0 * Inf)
+      for (int j = 0; j < 6; ++j) w[j] = lanes::select<S>(lanes::M2<S>{-1, 0}, w[j]);
     const V d0 = V{p0_[i0](0), p0_[i1](0)} - rc[0], d1 = V{p0_[i0](1), p0_[i1](1)} - rc[1];
     const V d2 = V{p0_[i0](2), p0_[i1](2)} - rc[2];
     V q[3], e[3], y[3], l[3];
@@ -625,8 +625,8 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
         for (int r = 0; r < 3; ++r) av[r] = V{a[i0](r), a[i1](r)};
         load_weight_lanes(W[i0], W[i1], w);
       }
-      if (!two)  // an odd count: the second lane repeats the first point with zero weight
-        for (int j = 0; j < 6; ++j) w[j] = w[j] * V{S(1), S(0)};
+      if (!two)  // an odd count: the second lane repeats the first point with W = +0 (cleared, not multiplied: 0 * Inf)
+        for (int j = 0; j < 6; ++j) w[j] = lanes::select<S>(lanes::M2<S>{-1, 0}, w[j]);
       V q[3], e[3], y[3], s0y[3], l[3];
       const V d0 = p0[0] - rc[0], d1 = p0[1] - rc[1], d2 = p0[2] - rc[2];
       for (int r = 0; r < 3; ++r) {

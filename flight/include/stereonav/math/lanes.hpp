@@ -1,9 +1,10 @@
 // Two-lane vectors for the per-point passes of the motion estimator (GCC / Clang vector
 // extensions): two landmarks are processed per instruction, SSE2 on x86-64 and NEON on aarch64;
 // a target without a vector unit (Cortex-M7) gets the same code lowered to scalar pairs. Each lane
-// runs the scalar code's operations in the scalar code's order, so a lane's value is the scalar
-// value (up to the compiler's a*b+c contraction, which it may choose differently for the two);
-// only sums over points change, by re-association (two partial sums, added at the end).
+// evaluates the scalar code's formulas, every three-term sum grouped left to right; Eigen, which
+// the scalar code used, groups some of them otherwise (row 2 of a 3x3 product, float dot
+// products, its NEON path), so a lane's value can differ from the old scalar one in the last bit.
+// Sums over points are re-associated too (two partial sums, added at the end).
 #pragma once
 
 #include <cstdint>
