@@ -9,6 +9,8 @@
 #include <limits>
 
 #include "stereonav/geometry/stereo_covariance.hpp"
+#include "stereonav/geometry/triangulation.hpp"
+#include "stereonav/geometry/triangulation_lanes.hpp"
 #include "stereonav/math/lanes.hpp"
 #include "stereonav/math/prng.hpp"
 
@@ -172,4 +174,73 @@ TEST(Lanes, FiniteAndSelect) {
       }
     }
   }
+}
+
+// triangulate_lanes against the scalar triangulation and covariance factors it replaces in
+// MotionEstimator::prepare: the same verdict per lane (whatever the other lane holds) and, for a
+// lane that passes, the same point and factors (bit for bit on x86-64, where no multiply-add is
+// contracted; within a few ulps elsewhere), over valid pixels and every kind of refused one.
+template <typename S>
+void check_triangulate_lanes() {
+  StereoCamera<S> cam;
+  cam.focal_px = S(2000);
+  cam.cx_px = S(1024);
+  cam.cy_px = S(1024);
+  cam.baseline_m = S(0.3);
+  ASSERT_EQ(cam.validate(), Status::kOk);
+  const S nan = std::numeric_limits<S>::quiet_NaN(), inf = std::numeric_limits<S>::infinity();
+  Prng rng(31);
+  auto pixels = [&](int kind, S& uL, S& vL, S& uR, S& vR) {
+    uL = S(rng.uniform(0.0, 2048.0));
+    vL = S(rng.uniform(0.0, 2048.0));
+    uR = uL - S(std::pow(10.0, rng.uniform(-0.5, 2.5)));  // disparity 0.3 .. 300 px
+    vR = vL;
+    switch (kind) {
+      case 1: uL = nan; break;
+      case 2: vR = inf; break;
+      case 3: uR = uL + S(1); break;  // negative disparity
+      case 4: uR = uL; break;         // zero disparity
+      case 5: vL = S(cam.cy_px + S(range::kMaxPixelOffsetPx) * S(1.5)); break;
+      case 6: uR = uL - S(range::kMinDisparityPx) * S(0.5); break;
+      case 7: uR = uL - S(range::kMaxDisparityPx) * S(1.5); break;
+      case 8: uL = S(cam.cx_px - S(range::kMaxPixelOffsetPx) * S(1.01)); uR = uL - S(10); break;
+      default: break;
+    }
+  };
+  constexpr bool kExact = kExactGrouping;  // float too: no contraction, the same IEEE operations
+  int passed = 0;
+  for (int t = 0; t < 4000; ++t) {
+    S uL[2], vL[2], uR[2], vR[2];
+    for (int ln = 0; ln < 2; ++ln) pixels(rng.uniform(0.0, 1.0) < 0.5 ? 0 : static_cast<int>(rng.below(9)), uL[ln], vL[ln], uR[ln], vR[ln]);
+    TriangulatedLanes<S> tr;
+    typedef lanes::V2<S> V;
+    const lanes::M2<S> ok = triangulate_lanes(cam, V{uL[0], uL[1]}, V{vL[0], vL[1]}, V{uR[0], uR[1]}, V{vR[0], vR[1]}, tr);
+    for (int ln = 0; ln < 2; ++ln) {
+      Vec3<S> r, tf;
+      S hsq;
+      const Status st = triangulate_parallel_valid_camera(cam, Vec2<S>(uL[ln], vL[ln]), Vec2<S>(uR[ln], vR[ln]), r);
+      ASSERT_EQ(ok[ln] != 0, st == Status::kOk) << t << " lane " << ln << " " << uL[ln] << " " << vL[ln] << " " << uR[ln];
+      ASSERT_TRUE(ok[ln] == 0 || ok[ln] == -1);
+      if (st != Status::kOk) continue;
+      ++passed;
+      triangulation_covariance_factors(cam, Vec2<S>(uL[ln], vL[ln]), uR[ln], tf, hsq);
+      for (int k = 0; k < 3; ++k) {
+        if (kExact) {
+          EXPECT_EQ(tr.r[k][ln], r(k));
+          EXPECT_EQ(tr.t[k][ln], tf(k));
+        } else {
+          EXPECT_NEAR(tr.r[k][ln], r(k), 8 * std::numeric_limits<S>::epsilon() * std::abs(r(k)) + S(1e-30));
+          EXPECT_NEAR(tr.t[k][ln], tf(k), 8 * std::numeric_limits<S>::epsilon() * (std::abs(tf(k)) + std::abs(tf(0))));
+        }
+      }
+      if (kExact) EXPECT_EQ(tr.hsq[ln], hsq);
+      else EXPECT_NEAR(tr.hsq[ln], hsq, 4 * std::numeric_limits<S>::epsilon() * hsq);
+    }
+  }
+  EXPECT_GT(passed, 3000);  // most lanes valid; every refusal kind drawn many times
+}
+
+TEST(Lanes, TriangulateLanesMatchesTheScalarTriangulation) {
+  check_triangulate_lanes<double>();
+  check_triangulate_lanes<float>();
 }

@@ -63,3 +63,23 @@ TEST(Prng, SampleDistinct) {
   }
   for (int k = 0; k < 50; ++k) EXPECT_NEAR(hist[k], 2000, 200);  // 100000 draws / 50 bins
 }
+
+// The identity-keeping variant draws what sample_distinct draws from the same generator state
+// and leaves its buffer the identity permutation (the RANSAC loop relies on both).
+TEST(Prng, SampleDistinctFromIdentityDrawsTheSameAndRestores) {
+  for (std::size_t count : {3u, 4u, 7u, 50u, 256u}) {
+    for (std::size_t n : {1u, 3u, 5u}) {
+      if (n > count) continue;
+      Prng a(77 + count), b(77 + count);
+      std::uint32_t sa[256], sb[256], oa[8], ob[8];
+      for (std::size_t k = 0; k < count; ++k) sb[k] = static_cast<std::uint32_t>(k);
+      for (int t = 0; t < 500; ++t) {
+        a.sample_distinct(sa, count, n, oa);
+        b.sample_distinct_from_identity<8>(sb, count, n, ob);
+        for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(oa[i], ob[i]) << count << " " << n << " " << t;
+        for (std::size_t k = 0; k < count; ++k) ASSERT_EQ(sb[k], k);
+      }
+      EXPECT_EQ(a.next(), b.next());  // the same number of draws from the generator
+    }
+  }
+}

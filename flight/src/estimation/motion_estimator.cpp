@@ -16,6 +16,7 @@
 #include "stereonav/geometry/measurement_model.hpp"
 #include "stereonav/geometry/stereo_covariance.hpp"
 #include "stereonav/geometry/triangulation.hpp"
+#include "stereonav/geometry/triangulation_lanes.hpp"
 #include "stereonav/math/lanes.hpp"
 #include "stereonav/math/mrp.hpp"
 
@@ -257,14 +258,20 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
   const std::size_t stride = count > budget ? (count + budget - 1) / budget : 1;
   for (std::size_t j = 0; j < stride && nvalid_ < budget; ++j) {  // stride <= kMaxLandmarks
     for (std::size_t i = j; i < count && nvalid_ < budget; i += stride) {  // count <= kMaxLandmarks
-      Vec3<S> a, b;  // the camera was validated by configure()
-      if (!ok(triangulate_parallel_valid_camera(cam_, uvL_t[i], uvR_t[i], a))) continue;
-      if (!ok(triangulate_parallel_valid_camera(cam_, uvL_t1[i], uvR_t1[i], b))) continue;
-      p0_[nvalid_] = a;
-      p1_[nvalid_] = b;
-      if (cfg_.method == EstimatorMethod::kPaper) m1_[nvalid_] = unit_vector(b);  // eq 10 (the DE cost only)
-      triangulation_covariance_factors(cam_, uvL_t[i], uvR_t[i](0), t0_[nvalid_], h0sq_[nvalid_]);
-      triangulation_covariance_factors(cam_, uvL_t1[i], uvR_t1[i](0), t1_[nvalid_], h1sq_[nvalid_]);
+      // frame t in lane 0, t + 1 in lane 1 (geometry/triangulation_lanes.hpp); the camera was
+      // validated by configure()
+      typedef lanes::V2<S> V;
+      TriangulatedLanes<S> tr;
+      const lanes::M2<S> valid = triangulate_lanes(cam_, V{uvL_t[i](0), uvL_t1[i](0)}, V{uvL_t[i](1), uvL_t1[i](1)},
+                                                   V{uvR_t[i](0), uvR_t1[i](0)}, V{uvR_t[i](1), uvR_t1[i](1)}, tr);
+      if (!(valid[0] && valid[1])) continue;
+      p0_[nvalid_] = Vec3<S>(tr.r[0][0], tr.r[1][0], tr.r[2][0]);
+      p1_[nvalid_] = Vec3<S>(tr.r[0][1], tr.r[1][1], tr.r[2][1]);
+      if (cfg_.method == EstimatorMethod::kPaper) m1_[nvalid_] = unit_vector(p1_[nvalid_]);  // eq 10 (the DE cost only)
+      t0_[nvalid_] = Vec3<S>(tr.t[0][0], tr.t[1][0], tr.t[2][0]);
+      t1_[nvalid_] = Vec3<S>(tr.t[0][1], tr.t[1][1], tr.t[2][1]);
+      h0sq_[nvalid_] = tr.hsq[0];
+      h1sq_[nvalid_] = tr.hsq[1];
       cov1_[nvalid_] = covariance_from_factors(t1_[nvalid_], h1sq_[nvalid_]);
       z0_[nvalid_] = Vec3<S>(uvL_t[i](0), uvL_t[i](1), uvR_t[i](0));
       z1_[nvalid_] = Vec3<S>(uvL_t1[i](0), uvL_t1[i](1), uvR_t1[i](0));
@@ -1006,8 +1013,15 @@ bool MotionEstimator<S>::hypothesis_paper(const std::uint32_t* sample, std::size
 // MSAC score with the prior weights: sum_i min(d_i^2, thr^2); counts d_i < thr. Stops early
 // (returns a value >= bail_out) once the partial sum can no longer beat the best so far. The
 // metric runs two points at a time (residual2_lanes); the sum is formed point by point.
+// list (optional): the indices of the counted points, complete unless the score bailed out.
 template <typename S>
-S MotionEstimator<S>::score(const Model& m, S bail_out, std::uint32_t& inliers) const {
+S MotionEstimator<S>::score(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const {
+  return list ? score_impl<true>(m, bail_out, inliers, list) : score_impl<false>(m, bail_out, inliers, nullptr);
+}
+
+template <typename S>
+template <bool kList>
+S MotionEstimator<S>::score_impl(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const {
   const S thr2 = cfg_.inlier_threshold_px * cfg_.inlier_threshold_px;
   S sum = S(0);
   inliers = 0;
@@ -1023,6 +1037,7 @@ S MotionEstimator<S>::score(const Model& m, S bail_out, std::uint32_t& inliers) 
       if (ln == 1 && !two) break;  // an odd count: the second lane repeats the first point
       if (d2[ln] < thr2) {
         sum += d2[ln];
+        if constexpr (kList) list[inliers] = static_cast<std::uint32_t>(k + ln);
         ++inliers;
       } else {
         sum += thr2;
@@ -1050,6 +1065,54 @@ std::size_t MotionEstimator<S>::inlier_list(const Model& m, const Mat3<S>* W, st
     if (two && d2[1] < thr2) idx[n++] = static_cast<std::uint32_t>(k1);
   }
   return n;
+}
+
+// The report's sums over the listed points, two per iteration (math/lanes.hpp): L of eq 13
+// (sum_i |m_i(M2) - m_i(M1 | x)|^2, eqs 10-11: measure_model.hpp unit_vector_residual2), the
+// weighted residual sum e^T W e with the weights w_exact_, the sum of the t + 1 points and of
+// their covariances.
+template <typename S>
+typename MotionEstimator<S>::ReportSums MotionEstimator<S>::report_sums(const Model& m, const std::uint32_t* idx,
+                                                                       std::size_t n) const {
+  typedef lanes::V2<S> V;
+  V Am[3][3], Arc[3], rc[3];
+  splat3(m.A, Am);
+  const Vec3<S> arc = m.A * m.r_c;
+  for (int r = 0; r < 3; ++r) {
+    Arc[r] = lanes::splat(arc(r));
+    rc[r] = lanes::splat(m.r_c(r));
+  }
+  V L = {}, r2 = {}, c1[3] = {}, cc[6] = {};
+  for (std::size_t k = 0; k < n; k += 2) {  // n <= kMaxLandmarks
+    const bool two = k + 1 < n;
+    const std::uint32_t i0 = idx[k], i1 = two ? idx[k + 1] : i0;
+    const lanes::M2<S> keep = two ? lanes::M2<S>{-1, -1} : lanes::M2<S>{-1, 0};  // an odd count: lane 1 cleared
+    V d[3], p1[3];
+    for (int r = 0; r < 3; ++r) {
+      d[r] = V{p0_[i0](r), p0_[i1](r)} - rc[r];
+      p1[r] = V{p1_[i0](r), p1_[i1](r)};
+    }
+    const V nd = lanes::sqrt<S>(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    const V n1 = lanes::sqrt<S>(p1[0] * p1[0] + p1[1] * p1[1] + p1[2] * p1[2]);
+    const V u[3] = {d[0] / nd, d[1] / nd, d[2] / nd};  // eq 11: A (p0 - r_c) / |p0 - r_c|
+    V res2 = {};
+    for (int r = 0; r < 3; ++r) {
+      const V x = p1[r] / n1 - (Am[r][0] * u[0] + Am[r][1] * u[1] + Am[r][2] * u[2]);  // eq 10 minus eq 11
+      res2 += x * x;
+    }
+    L += lanes::select<S>(keep, res2);
+    r2 += lanes::select<S>(keep, residual2_lanes(Am, Arc, p0_[i0], p0_[i1], p1_[i0], p1_[i1], w_exact_[i0],
+                                                 w_exact_[i1]));
+    for (int r = 0; r < 3; ++r) c1[r] += lanes::select<S>(keep, p1[r]);
+    for (int j = 0; j < 6; ++j)
+      cc[j] += lanes::select<S>(keep, V{cov1_[i0](kSymRow[j], kSymCol[j]), cov1_[i1](kSymRow[j], kSymCol[j])});
+  }
+  ReportSums rs;
+  rs.L = L[0] + L[1];
+  rs.r2 = r2[0] + r2[1];
+  for (int r = 0; r < 3; ++r) rs.c1(r) = c1[r][0] + c1[r][1];
+  for (int j = 0; j < 6; ++j) rs.cc(kSymRow[j], kSymCol[j]) = rs.cc(kSymCol[j], kSymRow[j]) = cc[j][0] + cc[j][1];
+  return rs;
 }
 
 template <typename S>
@@ -1092,7 +1155,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   // good one (the last increment of a constant-rate tumble) already sets the adaptive bound.
   Model best = prior;
   std::uint32_t best_inl = 0;
-  S best_score = score(prior, S(3.0e38), best_inl);
+  S best_score = score(prior, S(3.0e38), best_inl, sel_);
   const S nv = static_cast<S>(nvalid_);
   // Iteration cap (issue 10 item 4): the iterations a frame at the lowest specified inlier ratio
   // needs (eq 16), so a frame with fewer inliers (all outliers) costs no more than such a frame.
@@ -1100,12 +1163,30 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
                                   ? ransac_iterations_needed(cfg_.min_inlier_ratio, n, cfg_.confidence,
                                                              cfg_.max_iterations)
                                   : cfg_.max_iterations;
+  std::uint32_t lo_done = 0;
+  // LO-RANSAC (Chum et al. 2003): one weighted step over the inliers of a new so-far-best model
+  // h (listed in sel_ by its score), so that the inlier count, and with it the adaptive bound,
+  // reflects the consensus set.
+  auto local_optimisation = [&](const Model& h, std::uint32_t h_inl) {
+    ++lo_done;
+    Model lo = h;
+    std::uint32_t lo_inl = 0;
+    if (gauss_newton(lo, w_prior_, sel_, h_inl, 1, nullptr)) {  // one step
+      const S lo_sc = score(lo, best_score, lo_inl);
+      if (lo_sc < best_score) {
+        best_score = lo_sc;
+        best_inl = lo_inl;
+        best = lo;
+      }
+    }
+  };
   std::uint32_t k_needed = ransac_iterations_needed(static_cast<S>(best_inl) / nv, n, cfg_.confidence,
                                                     cfg_.max_iterations);
-  std::uint32_t it = 0, lo_done = 0;
+  std::uint32_t it = 0;
   bool pure_drawn = false;
+  for (std::size_t k = 0; k < nvalid_; ++k) scratch_[k] = static_cast<std::uint32_t>(k);  // nvalid_ <= kMaxLandmarks
   for (it = 0; it < k_cap && it < k_needed; ++it) {
-    rng_.sample_distinct(scratch_, nvalid_, n, sample_);
+    rng_.sample_distinct_from_identity<cap::kMaxSampleSize>(scratch_, nvalid_, n, sample_);  // n <= kMaxSampleSize
     if (truth_inlier) {
       bool pure = true;
       for (std::size_t k = 0; k < n; ++k) pure = pure && truth_inlier[valid_idx_[sample_[k]]];
@@ -1117,27 +1198,14 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
                          : (rigid_sample(sample_, n) && hypothesis_fast(sample_, n, prior, h));
     if (!okh) continue;
     std::uint32_t inl = 0;
-    const S sc = score(h, best_score, inl);  // step 3d: the check on the points left out (and the sample)
+    // step 3d: the check on the points left out (and the sample), keeping the inlier list for
+    // the LO step (complete when h beats the best: the score did not bail out)
+    const S sc = score(h, best_score, inl, sel_);
     if (sc >= best_score) continue;
     best_score = sc;
     best_inl = inl;
     best = h;
-    // LO-RANSAC (Chum et al. 2003): one weighted step over the new best's inliers, so that the
-    // inlier count, and with it the adaptive bound, reflects the consensus set.
-    if (lo_done < kMaxLocalOptimisations) {
-      ++lo_done;
-      const std::size_t ni = inlier_list(h, w_prior_, sel_);
-      Model lo = h;
-      std::uint32_t lo_inl = 0;
-      if (gauss_newton(lo, w_prior_, sel_, ni, 1, nullptr)) {  // one step
-        const S lo_sc = score(lo, best_score, lo_inl);
-        if (lo_sc < best_score) {
-          best_score = lo_sc;
-          best_inl = lo_inl;
-          best = lo;
-        }
-      }
-    }
+    if (lo_done < kMaxLocalOptimisations) local_optimisation(h, inl);
     k_needed = ransac_iterations_needed(static_cast<S>(best_inl) / nv, n, cfg_.confidence, cfg_.max_iterations);
   }
   out.iterations = it;
@@ -1253,26 +1321,14 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   const S max_var = cfg_.max_rotation_sigma_rad * cfg_.max_rotation_sigma_rad;
   if (!(cov(0, 0) <= max_var && cov(1, 1) <= max_var && cov(2, 2) <= max_var)) return fail(Status::kDegenerate);
 
-  // Report: L (eq 13) and the weighted RMS over the inliers; the per-row inlier mask.
-  S L = S(0);
-  S r2 = S(0);
-  for (std::size_t k = 0; k < ninl; ++k) {
-    const std::uint32_t i = final_idx[k];
-    L += unit_vector_residual2(m.A, m.r_c, p0_[i], p1_[i]);
-    const Vec3<S> e = p1_[i] - m.A * (p0_[i] - m.r_c);
-    r2 += e.dot(w_exact_[i] * e);
-    out.inliers[valid_idx_[i]] = true;
-  }
-  Vec3<S> c1 = Vec3<S>::Zero();
-  Mat3<S> cc = Mat3<S>::Zero();
-  for (std::size_t k = 0; k < ninl; ++k) {
-    c1 += p1_[final_idx[k]];
-    cc += cov1_[final_idx[k]];
-  }
-  out.centroid_t1_C = c1 / S(ninl);
-  out.centroid_cov = cc * (cfg_.pixel_sigma_px * cfg_.pixel_sigma_px / (S(ninl) * S(ninl)));
-  out.cost = L / S(ninl);
-  out.rms_residual_px = std::sqrt(r2 / S(ninl));
+  // Report: L (eq 13) and the weighted RMS over the inliers, the inliers' centroid at t + 1 and
+  // its covariance; the per-row inlier mask.
+  ReportSums rs = report_sums(m, final_idx, ninl);
+  for (std::size_t k = 0; k < ninl; ++k) out.inliers[valid_idx_[final_idx[k]]] = true;
+  out.centroid_t1_C = rs.c1 / S(ninl);
+  out.centroid_cov = rs.cc * (cfg_.pixel_sigma_px * cfg_.pixel_sigma_px / (S(ninl) * S(ninl)));
+  out.cost = rs.L / S(ninl);
+  out.rms_residual_px = std::sqrt(rs.r2 / S(ninl));
   out.sigma = m.sigma;
   out.r_c = m.r_c;
   out.covariance = (cov + cov.transpose()) * S(0.5);

@@ -152,9 +152,17 @@ class MotionEstimator {
   bool hypothesis_paper(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out);
   bool de_fit(const std::uint32_t* idx, std::size_t n, const Model& centre, S box_scale, std::uint32_t generations,
               Model& out);
-  S score(const Model& m, S bail_out, std::uint32_t& inliers) const;
+  S score(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list = nullptr) const;
+  template <bool kList>
+  S score_impl(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const;
   std::size_t inlier_list(const Model& m, const Mat3<S>* W, std::uint32_t* idx) const;
   static Model make_model(const Vec3<S>& sigma, const Vec3<S>& r_c);
+  struct ReportSums {
+    S L, r2;       //!< eq 13 sum [-]; weighted residual sum [px^2]
+    Vec3<S> c1;    //!< [m] sum of the t + 1 points
+    Mat3<S> cc;    //!< [m^2] sum of their covariances (unit pixel noise)
+  };
+  ReportSums report_sums(const Model& m, const std::uint32_t* idx, std::size_t n) const;
 
   StereoCamera<S> cam_;
   EstimatorConfig<S> cfg_;

@@ -7,8 +7,14 @@
 // Sums over points are re-associated too (two partial sums, added at the end).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <limits>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#elif defined(__aarch64__)
+#include <arm_neon.h>
+#endif
 
 namespace stereonav {
 namespace lanes {
@@ -58,6 +64,18 @@ inline M2<S> greater(V2<S> a, V2<S> b) {
 template <typename S>
 inline bool any(M2<S> m) {
   return (m[0] | m[1]) != 0;
+}
+
+/// Lane-wise square root, correctly rounded as std::sqrt is (one sqrtpd on SSE2, one fsqrt on
+/// NEON for double; per lane elsewhere). Inputs here are sums of squares (never negative).
+template <typename S>
+inline V2<S> sqrt(V2<S> x) {
+#if defined(__SSE2__)
+  if constexpr (sizeof(S) == 8) return (V2<S>)_mm_sqrt_pd((__m128d)x);
+#elif defined(__aarch64__)
+  if constexpr (sizeof(S) == 8) return (V2<S>)vsqrtq_f64((float64x2_t)x);
+#endif
+  return V2<S>{std::sqrt(x[0]), std::sqrt(x[1])};
 }
 
 /// The two lanes in double (the estimator's normal sums are double in both builds).

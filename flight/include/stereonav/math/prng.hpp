@@ -70,6 +70,32 @@ class Prng {
     }
   }
 
+  /// The same draws as sample_distinct (the same indices from the same state), for a caller whose
+  /// idx[0..count) holds the identity permutation 0..count-1 on entry: the swaps are undone before
+  /// returning, so idx holds it again and a call costs O(n) instead of O(count) (the RANSAC loop
+  /// fills its buffer once per frame pair). Requires n <= kMaxN and n <= count.
+  template <std::size_t kMaxN>
+  void sample_distinct_from_identity(std::uint32_t* idx, std::size_t count, std::size_t n, std::uint32_t* out) {
+    std::uint32_t js[kMaxN];
+    const std::size_t m = n < kMaxN ? n : kMaxN;
+    std::size_t done = 0;
+    for (std::size_t i = 0; i < m && i < count; ++i) {  // m <= kMaxN
+      const std::size_t j = i + below(static_cast<std::uint32_t>(count - i));
+      js[i] = static_cast<std::uint32_t>(j);
+      const std::uint32_t tmp = idx[i];
+      idx[i] = idx[j];
+      idx[j] = tmp;
+      out[i] = idx[i];
+      done = i + 1;
+    }
+    for (std::size_t k = done; k > 0; --k) {  // undo in reverse order; done <= kMaxN
+      const std::size_t i = k - 1, j = js[i];
+      const std::uint32_t tmp = idx[i];
+      idx[i] = idx[j];
+      idx[j] = tmp;
+    }
+  }
+
  private:
   static std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
   static std::uint64_t splitmix64(std::uint64_t& z) {
