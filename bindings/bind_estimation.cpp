@@ -36,7 +36,7 @@ struct PyResult {
   Status status;
   V3 sigma, r_c;
   Mat6<double> covariance;
-  std::uint32_t iterations, num_valid, num_inliers, consensus_inliers;
+  std::uint32_t iterations, num_valid, num_inliers, consensus_inliers, hypotheses;
   double cost, rms_residual_px;
   bool all_inlier_sample_drawn;
   py::array_t<bool> inliers;
@@ -139,6 +139,9 @@ void bind_estimation(py::module_& m) {
       .def_readonly("num_valid", &PyResult::num_valid)
       .def_readonly("num_inliers", &PyResult::num_inliers)
       .def_readonly("consensus_inliers", &PyResult::consensus_inliers, "inliers of the best RANSAC hypothesis")
+      .def_readonly("hypotheses", &PyResult::hypotheses,
+                    "samples fitted and scored (the others: refused by the fast method's rigidity pre-test, or "
+                    "drawn inside the consensus its LO step had fitted)")
       .def_readonly("cost", &PyResult::cost, "L of eq 13 over the inliers")
       .def_readonly("rms_residual_px", &PyResult::rms_residual_px)
       .def_readonly("all_inlier_sample_drawn", &PyResult::all_inlier_sample_drawn)
@@ -190,7 +193,8 @@ void bind_estimation(py::module_& m) {
                e.estimate(fr->l0, fr->r0, fr->l1, fr->r1, n, *r, pps, ppr, pt);
              }
              PyResult out{r->status, r->sigma, r->r_c, r->covariance, r->iterations, r->num_valid,
-                          r->num_inliers, r->consensus_inliers, r->cost, r->rms_residual_px, r->all_inlier_sample_drawn,
+                          r->num_inliers, r->consensus_inliers, r->hypotheses, r->cost, r->rms_residual_px,
+                          r->all_inlier_sample_drawn,
                           py::array_t<bool>(static_cast<py::ssize_t>(n))};
              for (std::size_t i = 0; i < n; ++i) out.inliers.mutable_data()[i] = r->inliers[i];
              return out;

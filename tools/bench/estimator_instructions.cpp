@@ -15,8 +15,31 @@
 using namespace stereonav;
 
 int main(int argc, char** argv) {
+  // --prior=previous (default: each estimate starts from the last pair's result, a pair of another
+  // attitude, so the prior rotation is ~0.8 deg off), --prior=zero (no prior: zero motion) or
+  // --prior=truth (the pair's true increment, what a converged constant-rate tracker predicts at
+  // best). The option may stand anywhere; it is removed before the positional arguments are read.
+  enum class Prior { kPrevious, kZero, kTruth } prior = Prior::kPrevious;
+  {
+    int out = 1;
+    for (int k = 1; k < argc; ++k) {
+      if (std::strcmp(argv[k], "--prior=previous") == 0) {
+        prior = Prior::kPrevious;
+      } else if (std::strcmp(argv[k], "--prior=zero") == 0) {
+        prior = Prior::kZero;
+      } else if (std::strcmp(argv[k], "--prior=truth") == 0) {
+        prior = Prior::kTruth;
+      } else if (std::strncmp(argv[k], "--prior=", 8) == 0) {
+        std::fprintf(stderr, "unknown prior '%s' (previous|zero|truth)\n", argv[k] + 8);
+        return 2;
+      } else {
+        argv[out++] = argv[k];
+      }
+    }
+    argc = out;
+  }
   EstimatorConfig<double> cfg;
-  if (!bench::parse_driver_args(argc, argv, 5, "fast|paper RANGE_M W PAIRS [LANDMARKS [NP G G_REFINE N]]", cfg)) return 2;
+  if (!bench::parse_driver_args(argc, argv, 5, "fast|paper RANGE_M W PAIRS [LANDMARKS [NP G G_REFINE N]] [--prior=previous|zero|truth]", cfg)) return 2;
   const double range = std::atof(argv[2]), w = std::atof(argv[3]);
   const int pairs = std::atoi(argv[4]);
   const std::size_t landmarks = argc > 5 ? static_cast<std::size_t>(std::atoi(argv[5])) : 60;
@@ -32,13 +55,17 @@ int main(int argc, char** argv) {
   Prng rng(7);
   for (int k = 0; k < pairs; ++k) bench::make_pair(rng, range, landmarks, w, data[k]);
   auto est = std::make_unique<MotionEstimator<double>>();
+  if (prior == Prior::kZero) cfg.use_previous_as_prior = false;
   if (!ok(est->configure(bench::debris_camera(), cfg))) return 3;
   auto res = std::make_unique<EstimateResult<double>>();
   int fails = 0;
   double err_sum = 0;
   for (int k = 0; k < pairs; ++k) {
     const auto& d = data[k];
-    est->estimate(d.l0, d.r0, d.l1, d.r1, d.n, *res);
+    if (prior == Prior::kTruth)
+      est->estimate(d.l0, d.r0, d.l1, d.r1, d.n, *res, &d.sigma, &d.r_c);
+    else
+      est->estimate(d.l0, d.r0, d.l1, d.r1, d.n, *res);
     if (!ok(res->status)) {
       ++fails;
       continue;

@@ -1164,20 +1164,35 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
                                                              cfg_.max_iterations)
                                   : cfg_.max_iterations;
   std::uint32_t lo_done = 0;
+  const bool fast = cfg_.method == EstimatorMethod::kFast;
+  bool have_lo_set = false;  // lo_set_ holds the inliers of the model the last LO step gave
   // LO-RANSAC (Chum et al. 2003): one weighted step over the inliers of a new so-far-best model
   // h (listed in sel_ by its score), so that the inlier count, and with it the adaptive bound,
-  // reflects the consensus set.
+  // reflects the consensus set. The fast method then skips the samples drawn inside that
+  // consensus: their triad and weighted step would refit points the LO step has just fitted
+  // together. (The prior is not given an LO step: measured, that made the prior's consensus win
+  // far-range pairs whose cost is flat along the bas-relief valley, and the tracker's rate error
+  // at 20-40 m grew from 0.21 to 0.39 deg/s, docs/results.md section 4.)
   auto local_optimisation = [&](const Model& h, std::uint32_t h_inl) {
     ++lo_done;
     Model lo = h;
     std::uint32_t lo_inl = 0;
+    const std::uint32_t* set = sel_;  // the best model's inliers: h's, or the LO result's
+    std::size_t nset = h_inl;
     if (gauss_newton(lo, w_prior_, sel_, h_inl, 1, nullptr)) {  // one step
-      const S lo_sc = score(lo, best_score, lo_inl);
+      const S lo_sc = score(lo, best_score, lo_inl, sel2_);
       if (lo_sc < best_score) {
         best_score = lo_sc;
         best_inl = lo_inl;
         best = lo;
+        set = sel2_;
+        nset = lo_inl;
       }
+    }
+    if (fast) {
+      for (std::size_t k = 0; k < nvalid_; ++k) lo_set_[k] = false;  // nvalid_ <= kMaxLandmarks
+      for (std::size_t k = 0; k < nset; ++k) lo_set_[set[k]] = true;  // nset <= nvalid_
+      have_lo_set = true;
     }
   };
   std::uint32_t k_needed = ransac_iterations_needed(static_cast<S>(best_inl) / nv, n, cfg_.confidence,
@@ -1192,11 +1207,17 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       for (std::size_t k = 0; k < n; ++k) pure = pure && truth_inlier[valid_idx_[sample_[k]]];
       pure_drawn = pure_drawn || pure;
     }
+    if (fast && have_lo_set) {
+      bool inside = true;
+      for (std::size_t k = 0; k < n && inside; ++k) inside = lo_set_[sample_[k]];  // n <= kMaxSampleSize
+      if (inside) continue;
+    }
     Model h;
     const bool okh = (cfg_.method == EstimatorMethod::kPaper)
                          ? hypothesis_paper(sample_, n, prior, h)
                          : (rigid_sample(sample_, n) && hypothesis_fast(sample_, n, prior, h));
     if (!okh) continue;
+    ++out.hypotheses;
     std::uint32_t inl = 0;
     // step 3d: the check on the points left out (and the sample), keeping the inlier list for
     // the LO step (complete when h beats the best: the score did not bail out)
@@ -1264,7 +1285,12 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       okr = cfg_.de_refine_generations == 0 || de_fit(cur, ninl, m, S(0.5), cfg_.de_refine_generations, m);
       have_h = false;
     } else if (profile) {
-      okr = profile_gauss_newton(m, w_exact_, a_exact_, weights_at_m, cur, ninl, cfg_.refine_iterations, H);
+      // A later round starts at the previous round's estimate, refine_iterations steps in, its
+      // inliers changed by a borderline point or two: one linearisation less (one, for the default
+      // two: a Gauss-Newton step from within a fraction of a sigma).
+      const std::uint32_t steps = round == 0 || cfg_.refine_iterations < 2 ? cfg_.refine_iterations
+                                                                            : cfg_.refine_iterations - 1;
+      okr = profile_gauss_newton(m, w_exact_, a_exact_, weights_at_m, cur, ninl, steps, H);
       have_h = okr;
     } else {
       okr = gauss_newton(m, w_exact_, cur, ninl, cfg_.refine_iterations, &H, bundle ? S(1e-2) : S(1e-4));

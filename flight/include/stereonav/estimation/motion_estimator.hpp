@@ -42,7 +42,8 @@ struct EstimatorConfig {
   S pixel_sigma_px = S(0.1);
   std::uint32_t min_inliers = 6;        //!< fewer inliers than this: kNoConsensus
   /// Gauss-Newton steps of the fast refinement per re-classification round (<= cap::kMaxRefineIterations;
-  /// kProfile: one linearisation each, at least one; 2 measured: docs/results.md section 1). Also the
+  /// kProfile: one linearisation each, at least one; 2 measured: docs/results.md section 1; a kProfile
+  /// round after the first, which starts at the previous round's estimate, takes one less). Also the
   /// iteration cap of kWeighted's rounds and of the weighted round before kBundle (10 before the
   /// profile refinement became the default; both converge in two or three).
   std::uint32_t refine_iterations = 2;
@@ -84,6 +85,9 @@ struct EstimateResult {
   std::uint32_t num_valid = 0;       //!< rows that triangulated in both frames
   std::uint32_t num_inliers = 0;
   std::uint32_t consensus_inliers = 0;  //!< inliers of the best RANSAC hypothesis (prior weights)
+  /// samples fitted and scored, of `iterations` drawn: the fast method does not fit a sample its
+  /// rigidity pre-test refuses or one drawn inside the consensus its last LO step fitted
+  std::uint32_t hypotheses = 0;
   S cost = S(0);                     //!< L of eq 13 over the inliers
   S rms_residual_px = S(0);          //!< RMS weighted residual over the inliers [px]
   bool all_inlier_sample_drawn = false;  //!< analysis hook: set when a truth mask was passed
@@ -201,6 +205,7 @@ class MotionEstimator {
   std::uint32_t sel_[cap::kMaxLandmarks];
   std::uint32_t sel2_[cap::kMaxLandmarks];
   std::uint32_t sample_[cap::kMaxSampleSize];
+  bool lo_set_[cap::kMaxLandmarks];  //!< rows of the last LO-RANSAC step (fast method: samples inside are skipped)
   DeWorkspace<S> de_ws_;
 };
 

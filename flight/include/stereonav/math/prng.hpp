@@ -88,8 +88,8 @@ class Prng {
       out[i] = idx[i];
       done = i + 1;
     }
-    for (std::size_t k = done; k > 0; --k) {  // undo in reverse order; done <= kMaxN
-      const std::size_t i = k - 1, j = js[i];
+    for (std::size_t u = 0; u < done; ++u) {  // undo in reverse order; done <= kMaxN
+      const std::size_t i = done - 1 - u, j = js[i];
       const std::uint32_t tmp = idx[i];
       idx[i] = idx[j];
       idx[j] = tmp;
