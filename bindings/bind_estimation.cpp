@@ -140,8 +140,9 @@ void bind_estimation(py::module_& m) {
       .def_readonly("num_inliers", &PyResult::num_inliers)
       .def_readonly("consensus_inliers", &PyResult::consensus_inliers, "inliers of the best RANSAC hypothesis")
       .def_readonly("hypotheses", &PyResult::hypotheses,
-                    "samples fitted and scored (the others: refused by the fast method's rigidity pre-test, or "
-                    "drawn inside the consensus its LO step had fitted)")
+                    "samples fitted and scored (not counted: samples whose fit gave no model and, in the fast "
+                    "method, samples refused by its rigidity pre-test or drawn inside the consensus its LO step "
+                    "had fitted)")
       .def_readonly("cost", &PyResult::cost, "L of eq 13 over the inliers")
       .def_readonly("rms_residual_px", &PyResult::rms_residual_px)
       .def_readonly("all_inlier_sample_drawn", &PyResult::all_inlier_sample_drawn)

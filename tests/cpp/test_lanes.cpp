@@ -179,7 +179,8 @@ TEST(Lanes, FiniteAndSelect) {
 // triangulate_lanes against the scalar triangulation and covariance factors it replaces in
 // MotionEstimator::prepare: the same verdict per lane (whatever the other lane holds) and, for a
 // lane that passes, the same point and factors (bit for bit on x86-64, where no multiply-add is
-// contracted; within a few ulps elsewhere), over valid pixels and every kind of refused one.
+// contracted; within a few ulps elsewhere), over valid pixels, each check's refusal on its own and
+// the limits each check accepts.
 template <typename S>
 void check_triangulate_lanes() {
   StereoCamera<S> cam;
@@ -189,6 +190,8 @@ void check_triangulate_lanes() {
   cam.baseline_m = S(0.3);
   ASSERT_EQ(cam.validate(), Status::kOk);
   const S nan = std::numeric_limits<S>::quiet_NaN(), inf = std::numeric_limits<S>::infinity();
+  const S lim = S(range::kMaxPixelOffsetPx);
+  int refused_alone[18] = {}, accepted_at_limit[18] = {};
   Prng rng(31);
   auto pixels = [&](int kind, S& uL, S& vL, S& uR, S& vR) {
     uL = S(rng.uniform(0.0, 2048.0));
@@ -204,6 +207,20 @@ void check_triangulate_lanes() {
       case 6: uR = uL - S(range::kMinDisparityPx) * S(0.5); break;
       case 7: uR = uL - S(range::kMaxDisparityPx) * S(1.5); break;
       case 8: uL = S(cam.cx_px - S(range::kMaxPixelOffsetPx) * S(1.01)); uR = uL - S(10); break;
+      // Each offset and disparity check on its own, and the boundaries (all exact in float too:
+      // cx = 1024, lim = 2^19): the refusals each check alone makes, and the limits it accepts.
+      case 9: uL = cam.cx_px - lim + S(1); uR = uL - S(2); break;    // only u_R - cx below -lim
+      case 10: uL = cam.cx_px + lim + S(1); uR = uL - S(10); break;  // only u_L - cx above +lim
+      case 11: vL = cam.cy_px - lim * S(1.5); break;                // v_L - cy below -lim
+      case 12: uL = S(1000); uR = S(999.5); break;                   // disparity = kMinDisparityPx
+      case 13: uL = cam.cx_px + S(8192); uR = cam.cx_px - S(8192); break;  // disparity = kMaxDisparityPx
+      case 14: uL = cam.cx_px + lim; uR = uL - S(10); break;        // u_L - cx = +lim
+      case 15: uL = cam.cx_px - lim + S(10); uR = cam.cx_px - lim; break;  // u_R - cx = -lim
+      case 16:  // |v_L - cy| = lim
+        vL = rng.uniform(0.0, 1.0) < 0.5 ? cam.cy_px + lim : cam.cy_px - lim;
+        uR = uL - S(10);
+        break;
+      case 17: uL = S(1000); uR = S(1000) - S(range::kMinDisparityPx) * S(0.75); break;  // just below kMin
       default: break;
     }
   };
@@ -211,7 +228,11 @@ void check_triangulate_lanes() {
   int passed = 0;
   for (int t = 0; t < 4000; ++t) {
     S uL[2], vL[2], uR[2], vR[2];
-    for (int ln = 0; ln < 2; ++ln) pixels(rng.uniform(0.0, 1.0) < 0.5 ? 0 : static_cast<int>(rng.below(9)), uL[ln], vL[ln], uR[ln], vR[ln]);
+    int kinds[2];
+    for (int ln = 0; ln < 2; ++ln) {
+      kinds[ln] = rng.uniform(0.0, 1.0) < 0.4 ? 0 : static_cast<int>(rng.below(18));
+      pixels(kinds[ln], uL[ln], vL[ln], uR[ln], vR[ln]);
+    }
     TriangulatedLanes<S> tr;
     typedef lanes::V2<S> V;
     const lanes::M2<S> ok = triangulate_lanes(cam, V{uL[0], uL[1]}, V{vL[0], vL[1]}, V{uR[0], uR[1]}, V{vR[0], vR[1]}, tr);
@@ -221,6 +242,7 @@ void check_triangulate_lanes() {
       const Status st = triangulate_parallel_valid_camera(cam, Vec2<S>(uL[ln], vL[ln]), Vec2<S>(uR[ln], vR[ln]), r);
       ASSERT_EQ(ok[ln] != 0, st == Status::kOk) << t << " lane " << ln << " " << uL[ln] << " " << vL[ln] << " " << uR[ln];
       ASSERT_TRUE(ok[ln] == 0 || ok[ln] == -1);
+      (st == Status::kOk ? accepted_at_limit : refused_alone)[kinds[ln]]++;
       if (st != Status::kOk) continue;
       ++passed;
       triangulation_covariance_factors(cam, Vec2<S>(uL[ln], vL[ln]), uR[ln], tf, hsq);
@@ -238,6 +260,14 @@ void check_triangulate_lanes() {
     }
   }
   EXPECT_GT(passed, 3000);  // most lanes valid; every refusal kind drawn many times
+  for (int k : {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 17}) {  // each refused by one check, and drawn
+    EXPECT_GT(refused_alone[k], 50) << "kind " << k;
+    EXPECT_EQ(accepted_at_limit[k], 0) << "kind " << k;
+  }
+  for (int k : {12, 13, 14, 15, 16}) {  // exactly at a limit: accepted
+    EXPECT_GT(accepted_at_limit[k], 50) << "kind " << k;
+    EXPECT_EQ(refused_alone[k], 0) << "kind " << k;
+  }
 }
 
 TEST(Lanes, TriangulateLanesMatchesTheScalarTriangulation) {

@@ -196,8 +196,22 @@ TEST(MotionEstimator, SamplesInsideTheLoConsensusAreNotFitted) {
       err2 += std::pow(rotation_error_rad(fx.res->sigma, fx.d->sigma), 2);
       sd2 += fx.res->covariance.topLeftCorner<3, 3>().trace();
     }
-    if (w == 1.0) EXPECT_LE(fitted * 10, drawn) << fitted << " of " << drawn;  // the first few per pair, <= 10 %
-    else EXPECT_LT(fitted * 10, drawn * 2) << fitted << " of " << drawn;  // < 20 %, against ~42 %
+    if (w == 1.0) {
+      EXPECT_LE(fitted * 10, drawn) << fitted << " of " << drawn;  // the first few per pair, <= 10 %
+    } else {
+      EXPECT_LT(fitted * 10, drawn * 2) << fitted << " of " << drawn;  // < 20 %, against ~42 %
+      // Not too many skipped either: a sample with a row outside the consensus is fitted unless
+      // the pre-test refuses it (a rule skipping a sample with *any* row inside would fit almost none).
+      EXPECT_GT(fitted * 20, drawn) << fitted << " of " << drawn;
+    }
     EXPECT_LT(err2, 2.0 * sd2);  // the RMS rotation error within sqrt(2) of the reported sigma
   }
+  // The paper method has no such rule: every sample is fitted (DE always returns a model here).
+  cfg.method = EstimatorMethod::kPaper;
+  cfg.max_iterations = 20;
+  ASSERT_EQ(fx.est->configure(bench::debris_camera(), cfg), Status::kOk);
+  bench::make_pair(rng, 20.0, 60, 1.0, *fx.d);
+  ASSERT_EQ(fx.est->estimate(fx.d->l0, fx.d->r0, fx.d->l1, fx.d->r1, fx.d->n, *fx.res), Status::kOk);
+  EXPECT_EQ(fx.res->iterations, 20u);
+  EXPECT_EQ(fx.res->hypotheses, 20u);
 }

@@ -1155,7 +1155,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   // good one (the last increment of a constant-rate tumble) already sets the adaptive bound.
   Model best = prior;
   std::uint32_t best_inl = 0;
-  S best_score = score(prior, S(3.0e38), best_inl, sel_);
+  S best_score = score(prior, S(3.0e38), best_inl);
   const S nv = static_cast<S>(nvalid_);
   // Iteration cap (issue 10 item 4): the iterations a frame at the lowest specified inlier ratio
   // needs (eq 16), so a frame with fewer inliers (all outliers) costs no more than such a frame.

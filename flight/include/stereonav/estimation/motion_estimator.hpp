@@ -85,8 +85,9 @@ struct EstimateResult {
   std::uint32_t num_valid = 0;       //!< rows that triangulated in both frames
   std::uint32_t num_inliers = 0;
   std::uint32_t consensus_inliers = 0;  //!< inliers of the best RANSAC hypothesis (prior weights)
-  /// samples fitted and scored, of `iterations` drawn: the fast method does not fit a sample its
-  /// rigidity pre-test refuses or one drawn inside the consensus its last LO step fitted
+  /// samples fitted and scored, of `iterations` drawn: not counted are samples whose fit gave no
+  /// model (collinear points, a failed DE) and, in the fast method, samples its rigidity pre-test
+  /// refuses or drawn inside the consensus its last LO step fitted
   std::uint32_t hypotheses = 0;
   S cost = S(0);                     //!< L of eq 13 over the inliers
   S rms_residual_px = S(0);          //!< RMS weighted residual over the inliers [px]
