@@ -36,7 +36,7 @@ struct PyResult {
   Status status;
   V3 sigma, r_c;
   Mat6<double> covariance;
-  std::uint32_t iterations, num_valid, num_inliers, consensus_inliers, hypotheses;
+  std::uint32_t iterations, num_valid, num_inliers, consensus_inliers, hypotheses, inconsistent_samples;
   double cost, rms_residual_px;
   bool all_inlier_sample_drawn;
   py::array_t<bool> inliers;
@@ -141,8 +141,11 @@ void bind_estimation(py::module_& m) {
       .def_readonly("consensus_inliers", &PyResult::consensus_inliers, "inliers of the best RANSAC hypothesis")
       .def_readonly("hypotheses", &PyResult::hypotheses,
                     "samples fitted and scored (not counted: samples whose fit gave no model and, in the fast "
-                    "method, samples refused by its rigidity pre-test or drawn inside the consensus its LO step "
-                    "had fitted)")
+                    "method, samples refused by its rigidity pre-test, drawn inside the consensus its LO step "
+                    "had fitted, or inconsistent_samples)")
+      .def_readonly("inconsistent_samples", &PyResult::inconsistent_samples,
+                    "fast method: samples fitted from the prior but not scored, their own weighted cost after "
+                    "the fit beyond the sample-consistency bound")
       .def_readonly("cost", &PyResult::cost, "L of eq 13 over the inliers")
       .def_readonly("rms_residual_px", &PyResult::rms_residual_px)
       .def_readonly("all_inlier_sample_drawn", &PyResult::all_inlier_sample_drawn)
@@ -194,8 +197,8 @@ void bind_estimation(py::module_& m) {
                e.estimate(fr->l0, fr->r0, fr->l1, fr->r1, n, *r, pps, ppr, pt);
              }
              PyResult out{r->status, r->sigma, r->r_c, r->covariance, r->iterations, r->num_valid,
-                          r->num_inliers, r->consensus_inliers, r->hypotheses, r->cost, r->rms_residual_px,
-                          r->all_inlier_sample_drawn,
+                          r->num_inliers, r->consensus_inliers, r->hypotheses, r->inconsistent_samples, r->cost,
+                          r->rms_residual_px, r->all_inlier_sample_drawn,
                           py::array_t<bool>(static_cast<py::ssize_t>(n))};
              for (std::size_t i = 0; i < n; ++i) out.inliers.mutable_data()[i] = r->inliers[i];
              return out;

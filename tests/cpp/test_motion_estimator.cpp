@@ -169,6 +169,40 @@ TEST(MotionEstimator, FloatBuildAgreesWithDouble) {
   EXPECT_LT(rotation_error_rad(rf->sigma.cast<double>(), rd->sigma), 4e-4);  // a quarter of the ~1.5e-3 rad bound
 }
 
+// The fast method's sample-consistency test (hypothesis_fast): the weighted cost of a sample of
+// three after a Gauss-Newton step from the prior is chi-square(3) for an all-inlier sample, so a
+// bound of 4 thr^2 (64 sigma^2) refuses one about 1e-13 of the time, while a sample holding a wrong
+// match the rigidity pre-test let through cannot be fitted and is refused before it is scored. At
+// 80 m the pre-test passes most temporal swaps (the depth noise hides them in the distances).
+TEST(MotionEstimator, InconsistentSamplesAreRefusedBeforeTheyAreScored) {
+  Fixture fx;
+  EstimatorConfig<double> cfg;
+  cfg.use_previous_as_prior = false;
+  cfg.confidence = 1.0;  // no adaptive stop: every one of the max_iterations samples is drawn
+  cfg.max_iterations = 50;
+  ASSERT_EQ(fx.est->configure(bench::debris_camera(), cfg), Status::kOk);
+  Prng rng(23);
+  for (double range : {5.0, 20.0, 80.0}) {
+    std::uint32_t fitted = 0, refused = 0;
+    for (int k = 0; k < 10; ++k) {  // all rows inliers: every sample is pure
+      bench::make_pair(rng, range, 60, 1.0, *fx.d);
+      ASSERT_EQ(fx.est->estimate(fx.d->l0, fx.d->r0, fx.d->l1, fx.d->r1, fx.d->n, *fx.res), Status::kOk);
+      fitted += fx.res->hypotheses;
+      refused += fx.res->inconsistent_samples;
+    }
+    EXPECT_EQ(refused, 0u) << range << " m: " << refused << " pure samples refused, " << fitted << " scored";
+    EXPECT_GE(fitted, 10u) << range << " m";
+  }
+  std::uint32_t fitted = 0, refused = 0;
+  for (int k = 0; k < 10; ++k) {  // w = 0.75 at 80 m: the swaps the pre-test lets through
+    bench::make_pair(rng, 80.0, 60, 0.75, *fx.d);
+    ASSERT_EQ(fx.est->estimate(fx.d->l0, fx.d->r0, fx.d->l1, fx.d->r1, fx.d->n, *fx.res), Status::kOk);
+    fitted += fx.res->hypotheses;
+    refused += fx.res->inconsistent_samples;
+  }
+  EXPECT_GE(refused, 20u) << fitted << " scored";  // >= 2 per pair of 50 draws
+}
+
 // The fast method's LO rule: a sample drawn inside the consensus the last LO step (LO-RANSAC,
 // Chum et al. 2003) has fitted is not fitted again. With the adaptive stop off (confidence 1) and
 // 50 iterations, a clean pair fits its first samples and then nothing: every later sample lies
@@ -192,7 +226,7 @@ TEST(MotionEstimator, SamplesInsideTheLoConsensusAreNotFitted) {
       EXPECT_EQ(fx.res->iterations, 50u);
       EXPECT_GE(fx.res->hypotheses, 1u);
       drawn += fx.res->iterations;
-      fitted += fx.res->hypotheses;
+      fitted += fx.res->hypotheses + fx.res->inconsistent_samples;  // fitted, scored or not
       err2 += std::pow(rotation_error_rad(fx.res->sigma, fx.d->sigma), 2);
       sd2 += fx.res->covariance.topLeftCorner<3, 3>().trace();
     }

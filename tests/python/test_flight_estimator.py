@@ -167,3 +167,20 @@ def test_paper_within_budget_setting_keeps_the_papers_80m_accuracy():
         bounds.append(crb.rot_rms_rad)
     assert max(rc_errs) < 1.2
     assert np.sqrt(np.mean(np.square(errs))) < 1.5 * np.sqrt(np.mean(np.square(bounds)))
+
+
+def test_fast_method_refuses_only_samples_holding_a_wrong_match():
+    """The sample-consistency test (a fast hypothesis fitted from the prior is scored only if the
+    sample's own weighted cost after the fit is within 4 thr^2, chi-square(3) for an all-inlier
+    sample): on the simulator's frames at 80 m (rows shuffled, pixel and matching noise) it never
+    refuses a sample of a clean frame, and refuses the temporal swaps the rigidity pre-test lets
+    through at w = 0.75."""
+    est = f.MotionEstimator(CAM, f.EstimatorConfig(method="fast", use_previous_as_prior=False))
+    clean = [est.estimate(*rows(fp)) for fp in single_pairs(80.0, 1.0, 20, seed=3)]
+    dirty = [est.estimate(*rows(fp)) for fp in single_pairs(80.0, 0.75, 20, seed=3)]
+    assert all(r.status == f.Status.OK for r in clean + dirty)
+    assert sum(r.inconsistent_samples for r in clean) == 0
+    assert sum(r.hypotheses for r in clean) >= 20
+    assert sum(r.inconsistent_samples for r in dirty) >= 10
+    paper = f.MotionEstimator(CAM, f.EstimatorConfig(method="paper", use_previous_as_prior=False, max_iterations=5))
+    assert all(paper.estimate(*rows(fp)).inconsistent_samples == 0 for fp in single_pairs(80.0, 0.75, 3, seed=3))

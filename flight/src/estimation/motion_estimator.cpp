@@ -25,6 +25,12 @@ namespace stereonav {
 namespace {
 constexpr std::uint32_t kMaxLocalOptimisations = 2;  //!< LO-RANSAC steps per call
 constexpr int kRefineRounds = 3;                     //!< re-weight / re-classify rounds
+/// Bound on a fast hypothesis' sample cost after its fit, in units of (n - 2) inlier thresholds
+/// squared (hypothesis_fast): the cost of an all-inlier sample of n = 3 is chi-square(3) in units
+/// of the pixel variance, the law of one inlier's d^2, and 4 thr^2 = 64 sigma^2 at the defaults
+/// (thr = 4 sigma): a false refusal of 1e-13, 1e-3 were the noise twice the configured sigma.
+/// (Refusing a pure sample loses a whole hypothesis, where the inlier test loses one point.)
+constexpr double kSampleCostFactor = 4.0;
 
 /// The symmetric 6x6 normal matrix [[Htt, Htu], [Htu^T, Huu]] from its 3x3 blocks (bundle adjustment).
 inline Mat6<double> assemble_normal(const Mat3<double>& Htt, const Mat3<double>& Htu, const Mat3<double>& Huu) {
@@ -927,7 +933,9 @@ bool MotionEstimator<S>::rigid_sample(const std::uint32_t* sample, std::size_t n
 // closed form alone inherits the depth noise (0.44 m at 80 m on a 0.6 m target); the weighted
 // step moves it to what the sample's lateral (well-measured) coordinates say.
 template <typename S>
-bool MotionEstimator<S>::hypothesis_fast(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out) {
+bool MotionEstimator<S>::hypothesis_fast(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out,
+                                         bool& inconsistent) {
+  inconsistent = false;
   Model start = prior;
   Mat3<S> R;
   Vec3<S> t;
@@ -939,11 +947,27 @@ bool MotionEstimator<S>::hypothesis_fast(const std::uint32_t* sample, std::size_
                     p1_[sample[2]], R, t))
     return false;
   const Model tri = make_model(mrp_from_dcm(R), Vec3<S>(-R.transpose() * t));
-  if (cost_of(tri, w_prior_, sample, n) < cost_of(prior, w_prior_, sample, n)) start = tri;
+  const bool from_prior = !(cost_of(tri, w_prior_, sample, n) < cost_of(prior, w_prior_, sample, n));
+  if (!from_prior) start = tri;
   const Vec3<S> pivot = centroid_t1(sample, n);
   const System sys = accumulate(start, w_prior_, sample, n, pivot);
   Vec6<S> d;
   if (!solve6(sys.H, sys.g, S(1e-9), d)) return false;
+  // The sample's own consistency: its weighted cost after the step, as Gauss-Newton predicts it
+  // (c + g^T d, d = -H^-1 g: free once the step is solved). n points give 3 n residuals for the
+  // 6 motion parameters, so an all-inlier sample's cost at its fit is chi-square with 3 n - 6
+  // degrees of freedom -- 3 for n = 3, the law of one inlier's d^2 -- while a sample holding a
+  // wrong match that the rigidity pre-test let through (a temporal swap at long range, where the
+  // depth noise hides it in the distances) cannot be fitted. Such a sample is not scored.
+  // Only a step from the prior is judged: one step from the triad is not a fit at 20 m, where
+  // the triad's rotation inherits the depth noise (measured at 20 m with zero motion as the
+  // prior: 19 of 168 all-inlier samples over 100 pairs predicted 4-200 thr^2 after steps of
+  // 0.1-0.4 rad, all from the triad; none from the prior, at 20 or 80 m, with either prior).
+  const S thr2 = cfg_.inlier_threshold_px * cfg_.inlier_threshold_px;
+  if (from_prior && !(sys.cost + sys.g.dot(d) <= S(kSampleCostFactor) * S(n - 2) * thr2)) {
+    inconsistent = true;
+    return false;
+  }
   Vec3<S> sigma = start.sigma, r_c = start.r_c;
   apply_step(d, start.A, pivot, sigma, r_c);
   out = make_model(sigma, r_c);
@@ -1213,9 +1237,11 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       if (inside) continue;
     }
     Model h;
+    bool inconsistent = false;
     const bool okh = (cfg_.method == EstimatorMethod::kPaper)
                          ? hypothesis_paper(sample_, n, prior, h)
-                         : (rigid_sample(sample_, n) && hypothesis_fast(sample_, n, prior, h));
+                         : (rigid_sample(sample_, n) && hypothesis_fast(sample_, n, prior, h, inconsistent));
+    out.inconsistent_samples += inconsistent ? 1u : 0u;
     if (!okh) continue;
     ++out.hypotheses;
     std::uint32_t inl = 0;

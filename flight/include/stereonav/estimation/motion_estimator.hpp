@@ -87,8 +87,11 @@ struct EstimateResult {
   std::uint32_t consensus_inliers = 0;  //!< inliers of the best RANSAC hypothesis (prior weights)
   /// samples fitted and scored, of `iterations` drawn: not counted are samples whose fit gave no
   /// model (collinear points, a failed DE) and, in the fast method, samples its rigidity pre-test
-  /// refuses or drawn inside the consensus its last LO step fitted
+  /// refuses, drawn inside the consensus its last LO step fitted, or inconsistent (below)
   std::uint32_t hypotheses = 0;
+  /// fast method: samples fitted from the prior but not scored, their own weighted cost after the
+  /// fit beyond the sample-consistency bound (a wrong match the rigidity pre-test let through)
+  std::uint32_t inconsistent_samples = 0;
   S cost = S(0);                     //!< L of eq 13 over the inliers
   S rms_residual_px = S(0);          //!< RMS weighted residual over the inliers [px]
   bool all_inlier_sample_drawn = false;  //!< analysis hook: set when a truth mask was passed
@@ -153,7 +156,10 @@ class MotionEstimator {
   bool bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, std::uint32_t max_linearisations,
                      Mat6<double>& H_out);
   bool rigid_sample(const std::uint32_t* sample, std::size_t n) const;
-  bool hypothesis_fast(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out);
+  /// false when no model (collinear points, a failed solve) or, with `inconsistent` set, when the
+  /// sample's own post-fit cost refuses it
+  bool hypothesis_fast(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out,
+                       bool& inconsistent);
   bool hypothesis_paper(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out);
   bool de_fit(const std::uint32_t* idx, std::size_t n, const Model& centre, S box_scale, std::uint32_t generations,
               Model& out);
