@@ -169,6 +169,15 @@ TEST(MotionEstimator, FloatBuildAgreesWithDouble) {
   EXPECT_LT(rotation_error_rad(rf->sigma.cast<double>(), rd->sigma), 4e-4);  // a quarter of the ~1.5e-3 rad bound
 }
 
+/// The fast method with no prior and no adaptive stop (confidence 1): every one of 50 samples is drawn.
+static EstimatorConfig<double> all_draws_config() {
+  EstimatorConfig<double> cfg;
+  cfg.use_previous_as_prior = false;
+  cfg.confidence = 1.0;
+  cfg.max_iterations = 50;
+  return cfg;
+}
+
 // The fast method's sample-consistency test (hypothesis_fast): the weighted cost of a sample of
 // three after a Gauss-Newton step from the prior is chi-square(3) for an all-inlier sample, so a
 // bound of 4 thr^2 (64 sigma^2) refuses one about 1e-13 of the time, while a sample holding a wrong
@@ -176,10 +185,7 @@ TEST(MotionEstimator, FloatBuildAgreesWithDouble) {
 // 80 m the pre-test passes most temporal swaps (the depth noise hides them in the distances).
 TEST(MotionEstimator, InconsistentSamplesAreRefusedBeforeTheyAreScored) {
   Fixture fx;
-  EstimatorConfig<double> cfg;
-  cfg.use_previous_as_prior = false;
-  cfg.confidence = 1.0;  // no adaptive stop: every one of the max_iterations samples is drawn
-  cfg.max_iterations = 50;
+  EstimatorConfig<double> cfg = all_draws_config();
   ASSERT_EQ(fx.est->configure(bench::debris_camera(), cfg), Status::kOk);
   Prng rng(23);
   for (double range : {5.0, 20.0, 80.0}) {
@@ -211,10 +217,7 @@ TEST(MotionEstimator, InconsistentSamplesAreRefusedBeforeTheyAreScored) {
 // 42 % of the draws ((60/80)^3) would be fitted. Either way the estimate stays within its sigma.
 TEST(MotionEstimator, SamplesInsideTheLoConsensusAreNotFitted) {
   Fixture fx;
-  EstimatorConfig<double> cfg;
-  cfg.use_previous_as_prior = false;
-  cfg.confidence = 1.0;  // no adaptive stop: every one of the max_iterations samples is drawn
-  cfg.max_iterations = 50;
+  EstimatorConfig<double> cfg = all_draws_config();
   ASSERT_EQ(fx.est->configure(bench::debris_camera(), cfg), Status::kOk);
   Prng rng(17);
   for (double w : {1.0, 0.75}) {
