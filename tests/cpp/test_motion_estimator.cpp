@@ -180,9 +180,10 @@ static EstimatorConfig<double> all_draws_config() {
 
 // The fast method's sample-consistency test (hypothesis_fast): the weighted cost of a sample of
 // three after a Gauss-Newton step from the prior is chi-square(3) for an all-inlier sample, so a
-// bound of 4 thr^2 (64 sigma^2) refuses one about 1e-13 of the time, while a sample holding a wrong
-// match the rigidity pre-test let through cannot be fitted and is refused before it is scored. At
-// 80 m the pre-test passes most temporal swaps (the depth noise hides them in the distances).
+// bound of 64 sigma^2 (4 thr^2 at the defaults) refuses one 8e-14 of the time, while a sample
+// holding a wrong match the rigidity pre-test let through cannot be fitted and is refused before
+// it is scored. At 80 m the pre-test passes most temporal swaps (the depth noise hides them in
+// the distances).
 TEST(MotionEstimator, InconsistentSamplesAreRefusedBeforeTheyAreScored) {
   Fixture fx;
   EstimatorConfig<double> cfg = all_draws_config();
@@ -197,8 +198,23 @@ TEST(MotionEstimator, InconsistentSamplesAreRefusedBeforeTheyAreScored) {
       refused += fx.res->inconsistent_samples;
     }
     EXPECT_EQ(refused, 0u) << range << " m: " << refused << " pure samples refused, " << fitted << " scored";
-    EXPECT_GE(fitted, 10u) << range << " m";
+    EXPECT_GE(fitted, 10u) << range << " m";  // (so that the check above had samples to judge)
   }
+  // The bound never falls below 64 sigma^2: with an inlier threshold of one sigma (4 thr^2 would
+  // refuse 26 % of the pure samples) clean frames still lose none.
+  cfg.inlier_threshold_px = cfg.pixel_sigma_px;
+  ASSERT_EQ(fx.est->configure(bench::debris_camera(), cfg), Status::kOk);
+  std::uint32_t judged = 0, refused_tight = 0;
+  for (int k = 0; k < 10; ++k) {
+    bench::make_pair(rng, 20.0, 60, 1.0, *fx.d);
+    fx.est->estimate(fx.d->l0, fx.d->r0, fx.d->l1, fx.d->r1, fx.d->n, *fx.res);  // any status
+    judged += fx.res->hypotheses + fx.res->inconsistent_samples;
+    refused_tight += fx.res->inconsistent_samples;
+  }
+  EXPECT_EQ(refused_tight, 0u) << "of " << judged;
+  EXPECT_GE(judged, 10u);
+  cfg.inlier_threshold_px = EstimatorConfig<double>().inlier_threshold_px;
+  ASSERT_EQ(fx.est->configure(bench::debris_camera(), cfg), Status::kOk);
   std::uint32_t fitted = 0, refused = 0;
   for (int k = 0; k < 10; ++k) {  // w = 0.75 at 80 m: the swaps the pre-test lets through
     bench::make_pair(rng, 80.0, 60, 0.75, *fx.d);

@@ -171,8 +171,8 @@ def test_paper_within_budget_setting_keeps_the_papers_80m_accuracy():
 
 def test_fast_method_refuses_only_samples_holding_a_wrong_match():
     """The sample-consistency test (a fast hypothesis fitted from the prior is scored only if the
-    sample's own weighted cost after the fit is within 4 thr^2, chi-square(3) for an all-inlier
-    sample): on the simulator's frames at 80 m (rows shuffled, pixel and matching noise) it never
+    sample's own weighted cost after the fit is within 4 thr^2 and at least 64 sigma^2, chi-square(3)
+    for an all-inlier sample): on the simulator's frames at 80 m (rows shuffled, pixel and matching noise) it never
     refuses a sample of a clean frame, and refuses the temporal swaps the rigidity pre-test lets
     through at w = 0.75."""
     est = f.MotionEstimator(CAM, f.EstimatorConfig(method="fast", use_previous_as_prior=False))

@@ -25,12 +25,14 @@ namespace stereonav {
 namespace {
 constexpr std::uint32_t kMaxLocalOptimisations = 2;  //!< LO-RANSAC steps per call
 constexpr int kRefineRounds = 3;                     //!< re-weight / re-classify rounds
-/// Bound on a fast hypothesis' sample cost after its fit, in units of (n - 2) inlier thresholds
-/// squared (hypothesis_fast): the cost of an all-inlier sample of n = 3 is chi-square(3) in units
-/// of the pixel variance, the law of one inlier's d^2, and 4 thr^2 = 64 sigma^2 at the defaults
-/// (thr = 4 sigma): a false refusal of 1e-13, 1e-3 were the noise twice the configured sigma.
+/// Bound on a fast hypothesis' sample cost after its fit (hypothesis_fast), per (n - 2): the
+/// larger of 4 inlier thresholds squared and 64 pixel variances. The cost of an all-inlier sample
+/// of n = 3 is chi-square(3) in units of the pixel variance (the law of one inlier's d^2): 64
+/// sigma^2 refuses one 8e-14 of the time (1e-3 were the noise twice the configured sigma), and
+/// the 4 thr^2 term (64 sigma^2 at the default thr = 4 sigma) follows a looser inlier test.
 /// (Refusing a pure sample loses a whole hypothesis, where the inlier test loses one point.)
-constexpr double kSampleCostFactor = 4.0;
+constexpr double kSampleCostThr2 = 4.0;
+constexpr double kSampleCostSigma2 = 64.0;
 
 /// The symmetric 6x6 normal matrix [[Htt, Htu], [Htu^T, Huu]] from its 3x3 blocks (bundle adjustment).
 inline Mat6<double> assemble_normal(const Mat3<double>& Htt, const Mat3<double>& Htu, const Mat3<double>& Huu) {
@@ -963,8 +965,10 @@ bool MotionEstimator<S>::hypothesis_fast(const std::uint32_t* sample, std::size_
   // the triad's rotation inherits the depth noise (measured at 20 m with zero motion as the
   // prior: 19 of 168 all-inlier samples over 100 pairs predicted 4-200 thr^2 after steps of
   // 0.1-0.4 rad, all from the triad; none from the prior, at 20 or 80 m, with either prior).
-  const S thr2 = cfg_.inlier_threshold_px * cfg_.inlier_threshold_px;
-  if (from_prior && !(sys.cost + sys.g.dot(d) <= S(kSampleCostFactor) * S(n - 2) * thr2)) {
+  const S by_thr = S(kSampleCostThr2) * cfg_.inlier_threshold_px * cfg_.inlier_threshold_px;
+  const S by_sigma = S(kSampleCostSigma2) * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px;
+  const S bound = S(n - 2) * (by_thr > by_sigma ? by_thr : by_sigma);
+  if (from_prior && !(sys.cost + sys.g.dot(d) <= bound)) {
     inconsistent = true;
     return false;
   }
