@@ -1380,6 +1380,10 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   // Report: L (eq 13) and the weighted RMS over the inliers, the inliers' centroid at t + 1 and
   // its covariance; the per-row inlier mask.
   ReportSums rs = report_sums(m, final_idx, ninl);
+  // An inlier at r_c or at the camera (a zero-length unit vector of eq 10-11) would make L NaN:
+  // a status, not a silent NaN in the result (the last good estimate stays the prior).
+  if (!is_finite(rs.L) || !is_finite(rs.r2) || !all_finite(rs.c1) || !all_finite(rs.cc))
+    return fail(Status::kDegenerate);
   for (std::size_t k = 0; k < ninl; ++k) out.inliers[valid_idx_[final_idx[k]]] = true;
   out.centroid_t1_C = rs.c1 / S(ninl);
   out.centroid_cov = rs.cc * (cfg_.pixel_sigma_px * cfg_.pixel_sigma_px / (S(ninl) * S(ninl)));
