@@ -66,6 +66,26 @@ TEST(FuzzRegression, TrackerRefusesNonFiniteOkIncrement) {
   EXPECT_TRUE(all_finite(t.state().omega_TC_C));
 }
 
+// Found: an increment covariance with the largest double below the diagonal (finite, and its upper
+// triangle positive definite) passed the tracker's checks, overflowed R = C K / dt^2 to Inf and
+// turned the rate covariance into NaN with OK. The covariances are read from their upper
+// triangles, as the 3x3 inverses read them: such a lower triangle changes nothing.
+TEST(FuzzRegression, TrackerIgnoresTheCovarianceLowerTriangle) {
+  MotionTracker<double> a, b;
+  ASSERT_EQ(a.configure(TrackerConfig<double>{}), Status::kOk);
+  ASSERT_EQ(b.configure(TrackerConfig<double>{}), Status::kOk);
+  for (int k = 1; k <= 20; ++k) {
+    const EstimateResult<double> clean = good_increment();
+    EstimateResult<double> skew = clean;
+    skew.covariance(2, 1) = std::numeric_limits<double>::max();
+    skew.centroid_cov(1, 0) = std::numeric_limits<double>::max();
+    EXPECT_EQ(a.update(clean, 0.1 * k), b.update(skew, 0.1 * k)) << k;
+    EXPECT_TRUE(all_finite(b.state().omega_cov)) << k;
+    EXPECT_EQ(a.state().omega_cov, b.state().omega_cov) << k;
+    EXPECT_EQ(a.state().centroid_cov, b.state().centroid_cov) << k;
+  }
+}
+
 // Found: a frame 1e308 s after the last overflowed the centroid covariance to Inf.
 TEST(FuzzRegression, TrackerRefusesGapLongerThanMaxGapAndKeepsState) {
   MotionTracker<double> t;

@@ -56,6 +56,23 @@ Status MotionTracker<S>::configure(const TrackerConfig<S>& cfg) {
   return Status::kOk;
 }
 
+namespace {
+
+/// The symmetric matrix of a 3x3 covariance's upper triangle (the 3x3 inverses read only that
+/// triangle): a lower triangle that disagrees is ignored, not carried into the Joseph updates
+/// (found by fuzzing: 1.8e308 below the diagonal of an increment's covariance passed the SPD
+/// test, overflowed R to Inf and turned the rate covariance into NaN).
+template <typename S>
+Mat3<S> upper_symmetric(const Mat3<S>& C) {
+  Mat3<S> out = C;
+  out(1, 0) = C(0, 1);
+  out(2, 0) = C(0, 2);
+  out(2, 1) = C(1, 2);
+  return out;
+}
+
+}  // namespace
+
 template <typename S>
 void MotionTracker<S>::reset() {
   st_ = TrackerState<S>();
@@ -115,17 +132,18 @@ Status MotionTracker<S>::update(const EstimateResult<S>& inc, S t_s) {
   if (ok(inc.status) && !finite_inc) result = Status::kNonFinite;
   // Its rotation covariance must be a covariance (bad-input catalogue: an indefinite one would
   // make the Joseph update lose positive-definiteness, and sqrt(trace) a NaN).
+  const Mat3<S> C_rot = upper_symmetric(Mat3<S>(inc.covariance.template topLeftCorner<3, 3>()));  // [rad^2]
+  const Mat3<S> C_cen = upper_symmetric(inc.centroid_cov);                                       // [m^2]
   Mat3<S> Rinv;
-  const bool spd_inc = finite_inc && inverse_spd3(Mat3<S>(inc.covariance.template topLeftCorner<3, 3>()), Rinv);
+  const bool spd_inc = finite_inc && inverse_spd3(C_rot, Rinv);
   if (ok(inc.status) && finite_inc && !spd_inc) result = Status::kNotPositiveDefinite;
   const bool good = ok(inc.status) && spd_inc;
   if (good) {
     // Rate update: z = omega from the increment, R = Cov(dtheta)/dt^2, inflated by K because
     // overlapping key-frame increments share frames (their errors are correlated).
     const Vec3<S> z = rate_from_increment(inc.sigma, dt_inc);
-    const Mat3<S> R = inc.covariance.template topLeftCorner<3, 3>() *
-                      (static_cast<S>(K) / (dt_inc * dt_inc));
-    st_.last_rot_sigma_rad = std::sqrt(inc.covariance.template topLeftCorner<3, 3>().trace());
+    const Mat3<S> R = C_rot * (static_cast<S>(K) / (dt_inc * dt_inc));
+    st_.last_rot_sigma_rad = std::sqrt(C_rot.trace());
     const S snr = (z.norm() * dt_inc) / (st_.last_rot_sigma_rad > S(0) ? st_.last_rot_sigma_rad : S(1));
     const bool weak = cfg_.min_increment_snr > S(0) && snr < cfg_.min_increment_snr;
     if (weak) ++st_.weak;
@@ -157,7 +175,7 @@ Status MotionTracker<S>::update(const EstimateResult<S>& inc, S t_s) {
       }
     }
     // Centroid: the mean of the inlier points at t (visible surface), bias variance added.
-    Mat3<S> Rc = inc.centroid_cov + Mat3<S>::Identity() * (cfg_.centroid_bias_sigma_m * cfg_.centroid_bias_sigma_m);
+    Mat3<S> Rc = C_cen + Mat3<S>::Identity() * (cfg_.centroid_bias_sigma_m * cfg_.centroid_bias_sigma_m);
     Mat3<S> Rci;
     if ((ok(result) || weak) && inverse_spd3(Rc, Rci)) {  // the centroid's R must be a covariance too
       if (!st_.centroid_initialised) {
