@@ -5,7 +5,9 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 #include "stereonav/geometry/stereo_covariance.hpp"
@@ -273,4 +275,88 @@ void check_triangulate_lanes() {
 TEST(Lanes, TriangulateLanesMatchesTheScalarTriangulation) {
   check_triangulate_lanes<double>();
   check_triangulate_lanes<float>();
+}
+
+// The inlier metric's kernels (four float lanes, and the Cholesky factor it reads). Reference: the
+// weighted residual e^T W e in double with Eigen's inverse, on the estimator's covariance shape.
+TEST(Lanes, CholeskyFactorReproducesTheWeightAndRefusesWhatIsNotPositiveDefinite) {
+  Prng rng(41);
+  for (int trial = 0; trial < 2000; ++trial) {
+    const Mat3<double> Wa = random_spd(rng).inverse(), Wb = random_spd(rng).inverse();
+    lanes::V2<double> w[6], l[6];
+    pack(Wa, Wb, w);
+    const lanes::M2<double> ok = lanes::M2<double>{-1, -1};
+    lanes::cholesky3<double>(w, ok, l);
+    for (int ln = 0; ln < 2; ++ln) {
+      const Mat3<double>& W = ln == 0 ? Wa : Wb;
+      Mat3<double> L = Mat3<double>::Zero();
+      for (int j = 0; j < 6; ++j) L(kCol[j], kRow[j]) = l[j][ln];  // entries 00 10 20 11 21 22
+      EXPECT_LE((L * L.transpose() - W).norm(), 1e-9 * W.norm()) << trial;
+      EXPECT_GT(L(0, 0), 0.0);
+      EXPECT_GT(L(1, 1), 0.0);
+      EXPECT_GT(L(2, 2), 0.0);
+    }
+  }
+  // A lane inverse_spd3 refused (all entries +0) gets NaN, the other lane its factor.
+  const Mat3<double> W = random_spd(rng).inverse();
+  lanes::V2<double> w[6], l[6];
+  pack(W, Mat3<double>::Zero().eval(), w);
+  lanes::cholesky3<double>(w, lanes::M2<double>{-1, 0}, l);
+  for (int j = 0; j < 6; ++j) {
+    EXPECT_TRUE(std::isfinite(l[j][0]));
+    EXPECT_TRUE(std::isnan(l[j][1]));
+  }
+  EXPECT_NEAR(l[0][0], std::sqrt(W(0, 0)), 1e-12 * std::sqrt(W(0, 0)));
+}
+
+TEST(Lanes, FloatMetricMatchesTheDoubleWeightedResidualAlongTheDepthAxis) {
+  // d^2 = |L^T e|^2 in float against e^T W e in double, for residuals mostly along the depth axis
+  // (the cancellation a float e^T W e would suffer: ~eps * depth/lateral ratio relative) and
+  // mixed ones, at depth/lateral variance ratios up to 1e6 (80 m, B = 0.3 m: 3e5).
+  Prng rng(42);
+  double worst = 0.0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const Vec3<double> t = Vec3<double>(rng.normal<double>(), rng.normal<double>(), rng.normal<double>()).normalized();
+    const double lateral = std::pow(10.0, rng.uniform(-8.0, -2.0));
+    const double ratio = std::pow(10.0, rng.uniform(0.0, 6.0));
+    const Mat3<double> M = Mat3<double>::Identity() * lateral + t * t.transpose() * (lateral * ratio);
+    const Mat3<double> W = M.inverse();
+    // a residual of d ~ 1-10 sigma, along the depth axis plus a lateral part
+    const Vec3<double> lat = Vec3<double>(rng.normal<double>(), rng.normal<double>(), rng.normal<double>()).cross(t);
+    const Vec3<double> e = t * (std::sqrt(lateral * ratio) * rng.uniform(1.0, 10.0)) +
+                           lat * (std::sqrt(lateral) * rng.uniform(0.0, 3.0));
+    const double ref = e.dot(W * e);
+    lanes::V2<double> w[6], l[6];
+    pack(W, W, w);
+    lanes::cholesky3<double>(w, lanes::M2<double>{-1, -1}, l);
+    const float u0 = static_cast<float>(l[0][0]) * static_cast<float>(e(0)) +
+                     static_cast<float>(l[1][0]) * static_cast<float>(e(1)) +
+                     static_cast<float>(l[2][0]) * static_cast<float>(e(2));
+    const float u1 = static_cast<float>(l[3][0]) * static_cast<float>(e(1)) + static_cast<float>(l[4][0]) * static_cast<float>(e(2));
+    const float u2 = static_cast<float>(l[5][0]) * static_cast<float>(e(2));
+    const double got = static_cast<double>(u0 * u0 + u1 * u1 + u2 * u2);
+    worst = std::max(worst, std::abs(got - ref) / ref);
+  }
+  // float's unit roundoff (6e-8) times the square root of the ratio (1e3) and a few roundings
+  EXPECT_LT(worst, 2e-4);
+  std::printf("float metric: worst relative error of d^2 %.2e over 4000 residuals\n", worst);
+}
+
+TEST(Lanes, FourLaneHelpers) {
+  const lanes::F4 a = {1.0f, -2.0f, 3.0f, std::numeric_limits<float>::quiet_NaN()};
+  const lanes::F4 thr = lanes::splat4(2.5f);
+  const lanes::M4 in = a < thr;  // NaN compares false
+  EXPECT_EQ(lanes::bits4(in), 0x3u);
+  const lanes::F4 b = lanes::blend4(in, a, thr);
+  EXPECT_EQ(b[0], 1.0f);
+  EXPECT_EQ(b[1], -2.0f);
+  EXPECT_EQ(b[2], 2.5f);
+  EXPECT_EQ(b[3], 2.5f);
+  EXPECT_EQ(lanes::sum4(b), (1.0f + 2.5f) + (-2.0f + 2.5f));
+  for (std::size_t n = 0; n <= 4; ++n) EXPECT_EQ(lanes::bits4(lanes::first_lanes4(n)), (1u << n) - 1u) << n;
+  float dst[3] = {0.0f, 0.0f, 7.0f};
+  lanes::store2f<double>(dst, lanes::V2<double>{0.1, -1e300});
+  EXPECT_EQ(dst[0], 0.1f);
+  EXPECT_EQ(dst[1], -std::numeric_limits<float>::infinity());
+  EXPECT_EQ(dst[2], 7.0f);  // two floats written, no more
 }

@@ -11,6 +11,7 @@
 
 #include <Eigen/Cholesky>
 #include <cmath>
+#include <cstring>
 #include <type_traits>
 
 #include "stereonav/geometry/measurement_model.hpp"
@@ -134,7 +135,7 @@ template <typename S>
 /// six distinct entries w of W, W = 0 in a lane whose matrix is not positive definite. Am, Gm: A
 /// and G = lateral_axes(A) in both lanes.
 template <typename S>
-[[gnu::always_inline]] inline void point_weight_lanes(const lanes::V2<S> (&Am)[3][3], const lanes::V2<S> (&Gm)[3][3],
+[[gnu::always_inline]] inline lanes::M2<S> point_weight_lanes(const lanes::V2<S> (&Am)[3][3], const lanes::V2<S> (&Gm)[3][3],
                                                       lanes::V2<S> h0, const Vec3<S>& ta, const Vec3<S>& tb,
                                                       const Mat3<S>& Ca, const Mat3<S>& Cb, lanes::V2<S> (&av)[3],
                                                       lanes::V2<S> (&w)[6]) {
@@ -147,7 +148,7 @@ template <typename S>
     const int r = kSymRow[j], c = kSymCol[j];
     m[j] = h0 * Gm[r][c] + (half * av[r]) * av[c] + V{Ca(r, c), Cb(r, c)};
   }
-  lanes::inverse_spd3<S>(m, w);
+  return lanes::inverse_spd3<S>(m, w);
 }
 
 /// Lane ln of (av, w) into one point's a and (full, symmetric) W.
@@ -180,6 +181,42 @@ template <typename S>
   const V y1 = w[1] * e[0] + w[3] * e[1] + w[4] * e[2];
   const V y2 = w[2] * e[0] + w[4] * e[1] + w[5] * e[2];
   return e[0] * y0 + e[1] * y1 + e[2] * y2;
+}
+
+/// The inlier metric of four rows k..k+3 (one per lane, float): d^2 = |L^T e|^2 with e = p1 - A p0 +
+/// A r_c and L the factor of the row's W (MetricWeights), so d^2 = e^T W e. p0, p1, l: the
+/// structure-of-arrays columns (x, y, z; the six factor entries). Am, Arc: A and A r_c in float.
+[[gnu::always_inline]] inline lanes::F4 metric4(const lanes::F4 (&Am)[3][3], const lanes::F4 (&Arc)[3],
+                                                const float (&p0)[3][cap::kMaxLandmarks],
+                                                const float (&p1)[3][cap::kMaxLandmarks],
+                                                const float (&l)[6][cap::kMaxLandmarks], std::size_t k) {
+  typedef lanes::F4 F;
+  F x[3], e[3], L[6];
+  for (int r = 0; r < 3; ++r) __builtin_memcpy(&x[r], &p0[r][k], sizeof(F));
+  for (int r = 0; r < 3; ++r) {
+    F y;
+    __builtin_memcpy(&y, &p1[r][k], sizeof(F));
+    e[r] = y - (Am[r][0] * x[0] + Am[r][1] * x[1] + Am[r][2] * x[2]) + Arc[r];
+  }
+  for (int j = 0; j < 6; ++j) __builtin_memcpy(&L[j], &l[j][k], sizeof(F));
+  const F u0 = L[0] * e[0] + L[1] * e[1] + L[2] * e[2];  // (L^T e): L lower, entries 00 10 20 11 21 22
+  const F u1 = L[3] * e[1] + L[4] * e[2];
+  const F u2 = L[5] * e[2];
+  return u0 * u0 + u1 * u1 + u2 * u2;
+}
+
+/// Rows the metric's four-lane passes touch: n rounded up to a multiple of four.
+constexpr std::size_t metric_rows(std::size_t n) { return (n + 3) & ~std::size_t(3); }
+static_assert(cap::kMaxLandmarks % 4 == 0, "the inlier metric reads four rows at a time");
+
+/// A and A r_c in float, every lane (the metric's model).
+template <typename S>
+void metric_model(const Mat3<S>& A, const Vec3<S>& r_c, lanes::F4 (&Am)[3][3], lanes::F4 (&Arc)[3]) {
+  const Vec3<S> arc = A * r_c;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) Am[r][c] = lanes::splat4(static_cast<float>(A(r, c)));
+    Arc[r] = lanes::splat4(static_cast<float>(arc(r)));
+  }
 }
 
 }  // namespace
@@ -275,6 +312,10 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
       if (!(valid[0] && valid[1])) continue;
       p0_[nvalid_] = Vec3<S>(tr.r[0][0], tr.r[1][0], tr.r[2][0]);
       p1_[nvalid_] = Vec3<S>(tr.r[0][1], tr.r[1][1], tr.r[2][1]);
+      for (int r = 0; r < 3; ++r) {  // the inlier metric's float copy (score(), inlier_list())
+        mp_.p0[r][nvalid_] = static_cast<float>(tr.r[r][0]);
+        mp_.p1[r][nvalid_] = static_cast<float>(tr.r[r][1]);
+      }
       if (cfg_.method == EstimatorMethod::kPaper) m1_[nvalid_] = unit_vector(p1_[nvalid_]);  // eq 10 (the DE cost only)
       t0_[nvalid_] = Vec3<S>(tr.t[0][0], tr.t[1][0], tr.t[2][0]);
       t1_[nvalid_] = Vec3<S>(tr.t[0][1], tr.t[1][1], tr.t[2][1]);
@@ -287,6 +328,10 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
       ++nvalid_;
     }
   }
+  // The metric reads four rows at a time: the rows up to the next multiple of four are zero (its
+  // lanes past nvalid_ are masked; kMaxLandmarks is a multiple of four).
+  for (std::size_t k = nvalid_; k < metric_rows(nvalid_) && k < cap::kMaxLandmarks; ++k)
+    for (int r = 0; r < 3; ++r) mp_.p0[r][k] = mp_.p1[r][k] = 0.0f;
 }
 
 // The rotated lateral term of Sigma0: A diag(0, 1/2, 1) A^T = a1 a1^T / 2 + a2 a2^T (a1, a2 the
@@ -300,8 +345,10 @@ Mat3<S> MotionEstimator<S>::lateral_axes(const Mat3<S>& A) const {
 // W_i = (A Sigma0_i A^T + Sigma1_i)^-1 for every valid point [px^2/m^2], with
 // A Sigma0_i A^T = h0sq_i G + a_i a_i^T / 2, G = lateral_axes(A), a_i = A t0_i (stored in a[i]).
 // A point whose covariance is not positive definite gets W = 0 and so can never be an inlier.
+// lw gets the factors of the same W in float for the inlier metric (metric4), zero past nvalid_
+// up to the next multiple of four.
 template <typename S>
-void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Mat3<S>* W, Vec3<S>* a) const {
+void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Mat3<S>* W, Vec3<S>* a, MetricWeights& lw) const {
   lanes::V2<S> Am[3][3], Gm[3][3];  // two points per iteration (math/lanes.hpp)
   splat3(A, Am);
   splat3(lateral_axes(A), Gm);
@@ -312,6 +359,19 @@ void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Mat3<S>* W, Vec3<S>* 
     store_weight_lane(av, w, 0, a[k], W[k]);
     if (k1 != k) store_weight_lane(av, w, 1, a[k1], W[k1]);
   }
+  // The metric's factors in a pass of their own (fused into the loop above, the longer loop's
+  // spills cost more than the reloads of W).
+  for (std::size_t k = 0; k < nvalid_; k += 2) {  // nvalid_ <= kMaxLandmarks
+    const std::size_t k1 = k + 1 < nvalid_ ? k + 1 : k;
+    lanes::V2<S> w[6], l[6];
+    load_weight_lanes(W[k], W[k1], w);
+    // inverse_spd3 leaves a W that is not positive definite all +0; a positive-definite one has W_00 > 0
+    lanes::cholesky3<S>(w, lanes::greater<S>(w[0], lanes::splat(S(0))), l);
+    // rows k and k + 1 (k + 1 < kMaxLandmarks: k is even); for an odd count, row k + 1 is padding
+    for (int j = 0; j < 6; ++j) lanes::store2f<S>(&lw.l[j][k], l[j]);
+  }
+  for (std::size_t k = nvalid_ + (nvalid_ & 1u); k < metric_rows(nvalid_) && k < cap::kMaxLandmarks; ++k)
+    for (int j = 0; j < 6; ++j) lw.l[j][k] = 0.0f;
 }
 
 // Weighted Gauss-Newton system over the listed points. Parametrisation of a step:
@@ -1040,7 +1100,8 @@ bool MotionEstimator<S>::hypothesis_paper(const std::uint32_t* sample, std::size
 
 // MSAC score with the prior weights: sum_i min(d_i^2, thr^2); counts d_i < thr. Stops early
 // (returns a value >= bail_out) once the partial sum can no longer beat the best so far. The
-// metric runs two points at a time (residual2_lanes); the sum is formed point by point.
+// metric runs four rows at a time in float (metric4, MetricWeights; the sum in float too, block
+// by block): it decides inlier or outlier and ranks hypotheses, while every fit stays in S.
 // list (optional): the indices of the counted points, complete unless the score bailed out.
 template <typename S>
 S MotionEstimator<S>::score(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const {
@@ -1050,47 +1111,56 @@ S MotionEstimator<S>::score(const Model& m, S bail_out, std::uint32_t& inliers, 
 template <typename S>
 template <bool kList>
 S MotionEstimator<S>::score_impl(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const {
-  const S thr2 = cfg_.inlier_threshold_px * cfg_.inlier_threshold_px;
-  S sum = S(0);
-  inliers = 0;
-  lanes::V2<S> Am[3][3], Arc[3];
-  splat3(m.A, Am);
-  const Vec3<S> arc = m.A * m.r_c;
-  for (int r = 0; r < 3; ++r) Arc[r] = lanes::splat(arc(r));
-  for (std::size_t k = 0; k < nvalid_; k += 2) {  // nvalid_ <= kMaxLandmarks
-    const bool two = k + 1 < nvalid_;
-    const std::size_t k1 = two ? k + 1 : k;
-    const lanes::V2<S> d2 = residual2_lanes(Am, Arc, p0_[k], p0_[k1], p1_[k], p1_[k1], w_prior_[k], w_prior_[k1]);
-    for (int ln = 0; ln < 2; ++ln) {
-      if (ln == 1 && !two) break;  // an odd count: the second lane repeats the first point
-      if (d2[ln] < thr2) {
-        sum += d2[ln];
-        if constexpr (kList) list[inliers] = static_cast<std::uint32_t>(k + ln);
-        ++inliers;
-      } else {
-        sum += thr2;
-      }
+  typedef lanes::F4 F;
+  const float thr2s = static_cast<float>(cfg_.inlier_threshold_px * cfg_.inlier_threshold_px);
+  const F thr2 = lanes::splat4(thr2s);
+  F Am[3][3], Arc[3];
+  metric_model(m.A, m.r_c, Am, Arc);
+  float sum = 0.0f;
+  std::uint32_t n = 0;
+  for (std::size_t k = 0; k < nvalid_; k += 4) {  // nvalid_ <= kMaxLandmarks
+    const F d2 = metric4(Am, Arc, mp_.p0, mp_.p1, lw_prior_.l, k);
+    lanes::M4 in = d2 < thr2;  // false for NaN (a W that is not positive definite)
+    F part = lanes::blend4(in, d2, thr2);
+    if (nvalid_ - k < 4) {  // the last rows: lanes past nvalid_ count nothing
+      const lanes::M4 live = lanes::first_lanes4(nvalid_ - k);
+      in &= live;
+      part = (F)((lanes::M4)part & live);
     }
-    if (sum >= bail_out) return sum;
+    unsigned bits = lanes::bits4(in);
+    if constexpr (kList) {
+      for (int j = 0; j < 4 && bits != 0u; ++j) {  // the counted rows in order
+        const unsigned b = static_cast<unsigned>(__builtin_ctz(bits));
+        list[n++] = static_cast<std::uint32_t>(k + b);
+        bits &= bits - 1u;
+      }
+    } else {
+      n += (bits & 1u) + ((bits >> 1) & 1u) + ((bits >> 2) & 1u) + (bits >> 3);
+    }
+    sum += lanes::sum4(part);
+    if (static_cast<S>(sum) >= bail_out) break;
   }
-  return sum;
+  inliers = n;
+  return static_cast<S>(sum);
 }
 
-// Indices of the points with d_i < threshold under weights W; returns their number.
+// Indices of the points with d_i < threshold under the weights whose metric factors are lw
+// (the float metric of score()); returns their number.
 template <typename S>
-std::size_t MotionEstimator<S>::inlier_list(const Model& m, const Mat3<S>* W, std::uint32_t* idx) const {
-  const S thr2 = cfg_.inlier_threshold_px * cfg_.inlier_threshold_px;
+std::size_t MotionEstimator<S>::inlier_list(const Model& m, const MetricWeights& lw, std::uint32_t* idx) const {
+  typedef lanes::F4 F;
+  const F thr2 = lanes::splat4(static_cast<float>(cfg_.inlier_threshold_px * cfg_.inlier_threshold_px));
+  F Am[3][3], Arc[3];
+  metric_model(m.A, m.r_c, Am, Arc);
   std::size_t n = 0;
-  lanes::V2<S> Am[3][3], Arc[3];
-  splat3(m.A, Am);
-  const Vec3<S> arc = m.A * m.r_c;
-  for (int r = 0; r < 3; ++r) Arc[r] = lanes::splat(arc(r));
-  for (std::size_t k = 0; k < nvalid_; k += 2) {  // nvalid_ <= kMaxLandmarks
-    const bool two = k + 1 < nvalid_;
-    const std::size_t k1 = two ? k + 1 : k;
-    const lanes::V2<S> d2 = residual2_lanes(Am, Arc, p0_[k], p0_[k1], p1_[k], p1_[k1], W[k], W[k1]);
-    if (d2[0] < thr2) idx[n++] = static_cast<std::uint32_t>(k);
-    if (two && d2[1] < thr2) idx[n++] = static_cast<std::uint32_t>(k1);
+  for (std::size_t k = 0; k < nvalid_; k += 4) {  // nvalid_ <= kMaxLandmarks
+    lanes::M4 in = metric4(Am, Arc, mp_.p0, mp_.p1, lw.l, k) < thr2;
+    if (nvalid_ - k < 4) in &= lanes::first_lanes4(nvalid_ - k);
+    unsigned bits = lanes::bits4(in);
+    for (int j = 0; j < 4 && bits != 0u; ++j) {  // in row order
+      idx[n++] = static_cast<std::uint32_t>(k + static_cast<unsigned>(__builtin_ctz(bits)));
+      bits &= bits - 1u;
+    }
   }
   return n;
 }
@@ -1177,7 +1247,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   if (prior_r_c) pr = *prior_r_c;
   platform::StageTimer t_ransac(profile_, platform::Stage::kRansac);
   const Model prior = make_model(ps, pr);
-  compute_weights(prior.A, w_prior_, a_prior_);
+  compute_weights(prior.A, w_prior_, a_prior_, lw_prior_);
 
   // Step 3 of section 3: bounded RANSAC with an adaptive stop. The prior is a hypothesis too: a
   // good one (the last increment of a constant-rate tumble) already sets the adaptive bound.
@@ -1285,8 +1355,10 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   const bool bundle = cfg_.method == EstimatorMethod::kFast && cfg_.refinement == Refinement::kBundle;
   const int rounds = bundle ? 1 : kRefineRounds;
   // The profile refinement re-forms the weights of its points at every step itself; a later round
-  // re-classifies with those (and, for the other points, the round-0 weights: a fraction of a sigma
-  // of rotation away, which moves no outlier across the threshold) instead of a full pass.
+  // re-classifies every row with the metric factors of the round-0 weights (lw_exact_: the
+  // refinement moves the rotation by a fraction of a degree from there, which moves no outlier
+  // across the threshold; measured on section 1's study of docs/results.md, the re-formed
+  // factors changed no figure beyond its third digit and cost 3.5 k instructions per pair).
   const bool profile = cfg_.method == EstimatorMethod::kFast && cfg_.refinement == Refinement::kProfile;
   bool weights_at_m = false;
   for (int round = 0; round < rounds; ++round) {
@@ -1297,13 +1369,15 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
         w_exact_[k] = w_prior_[k];
         a_exact_[k] = a_prior_[k];
       }
+      for (int j = 0; j < 6; ++j)  // and the metric's factors, padding included (metric_rows <= kMaxLandmarks)
+        std::memcpy(lw_exact_.l[j], lw_prior_.l[j], metric_rows(nvalid_) * sizeof(float));
       weights_at_m = true;
     } else if (round == 0 || !close(m.A, A_weights)) {
-      compute_weights(m.A, w_exact_, a_exact_);
+      compute_weights(m.A, w_exact_, a_exact_, lw_exact_);
       A_weights = m.A;
       weights_at_m = true;
     }
-    ninl = inlier_list(m, w_exact_, cur);
+    ninl = inlier_list(m, lw_exact_, cur);
     if (ninl < cfg_.min_inliers) return fail(Status::kNoConsensus);
     bool same = round > 0 && ninl == nprev;
     for (std::size_t k = 0; k < ninl && same; ++k) same = cur[k] == prev[k];
@@ -1345,11 +1419,11 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       // full bundle_iterations too: one linearisation from there cost accuracy at 20-80 m.)
       if (!bundle_adjust(m, final_idx, ninl, cfg_.bundle_iterations, H)) return fail(Status::kDegenerate);
       if (!close(m.A, A_weights)) {  // the weights move with the rotation only (see round 0)
-        compute_weights(m.A, w_exact_, a_exact_);
+        compute_weights(m.A, w_exact_, a_exact_, lw_exact_);
         A_weights = m.A;
       }
       std::uint32_t* other = (final_idx == sel_) ? sel2_ : sel_;
-      const std::size_t n2 = inlier_list(m, w_exact_, other);
+      const std::size_t n2 = inlier_list(m, lw_exact_, other);
       bool same = n2 == ninl;
       for (std::size_t k = 0; k < n2 && same; ++k) same = other[k] == final_idx[k];
       if (same) break;

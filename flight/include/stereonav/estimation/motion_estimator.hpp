@@ -141,9 +141,20 @@ class MotionEstimator {
     Vec3<S> r_c;
   };
   struct System;  // weighted normal equations
+  /// The inlier metric's copy of a weight set, in float and structure of arrays (four rows per
+  /// instruction, lanes::F4): the lower Cholesky factor L of each row's W (entries 00 10 20 11 21
+  /// 22), so that d^2 = |L^T e|^2; NaN for a row whose W is not positive definite.
+  struct MetricWeights {
+    alignas(16) float l[6][cap::kMaxLandmarks];
+  };
+  /// The points in the same layout (p0, p1 [m], float): the metric's copy, filled by prepare().
+  struct MetricPoints {
+    alignas(16) float p0[3][cap::kMaxLandmarks];
+    alignas(16) float p1[3][cap::kMaxLandmarks];
+  };
   void prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, const Vec2<S>* uvL_t1, const Vec2<S>* uvR_t1,
                std::size_t count);
-  void compute_weights(const Mat3<S>& A, Mat3<S>* W, Vec3<S>* a) const;
+  void compute_weights(const Mat3<S>& A, Mat3<S>* W, Vec3<S>* a, MetricWeights& lw) const;
   Mat3<S> lateral_axes(const Mat3<S>& A) const;
   System accumulate(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n,
                     const Vec3<S>& pivot) const;
@@ -166,7 +177,7 @@ class MotionEstimator {
   S score(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list = nullptr) const;
   template <bool kList>
   S score_impl(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const;
-  std::size_t inlier_list(const Model& m, const Mat3<S>* W, std::uint32_t* idx) const;
+  std::size_t inlier_list(const Model& m, const MetricWeights& lw, std::uint32_t* idx) const;
   static Model make_model(const Vec3<S>& sigma, const Vec3<S>& r_c);
   struct ReportSums {
     S L, r2;       //!< eq 13 sum [-]; weighted residual sum [px^2]
@@ -208,6 +219,9 @@ class MotionEstimator {
   Vec3<S> a_exact_[cap::kMaxLandmarks];  //!< A t0 at the rotation of w_exact_
   Mat3<S> w_prior_[cap::kMaxLandmarks];
   Mat3<S> w_exact_[cap::kMaxLandmarks];
+  MetricWeights lw_prior_;  //!< w_prior_'s factors (the inlier metric of score())
+  MetricWeights lw_exact_;  //!< w_exact_'s factors (inlier_list())
+  MetricPoints mp_;
   std::uint32_t scratch_[cap::kMaxLandmarks];
   std::uint32_t sel_[cap::kMaxLandmarks];
   std::uint32_t sel2_[cap::kMaxLandmarks];

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <limits>
 #if defined(__SSE2__)
@@ -108,6 +109,92 @@ inline M2<S> inverse_spd3(const V2<S> (&m)[6], V2<S> (&out)[6]) {
   out[4] = select<S>(ok, r12);
   out[5] = select<S>(ok, r22);
   return ok;
+}
+
+
+// Four-lane float vectors for the inlier metric (score(), inlier_list() of the motion estimator):
+// four rows per instruction, SSE on x86-64, NEON on aarch64, scalar quadruples elsewhere. The
+// metric only decides inlier or outlier and ranks hypotheses; the fits stay in the estimator's
+// precision (docs/results.md section 4 has the precision budget).
+typedef float F4 __attribute__((vector_size(16)));        //!< four floats
+typedef std::int32_t M4 __attribute__((vector_size(16)));  //!< a four-lane mask (all bits set = true)
+
+inline F4 splat4(float x) { return F4{x, x, x, x}; }
+
+/// a where the mask is set, b elsewhere.
+inline F4 blend4(M4 mask, F4 a, F4 b) { return (F4)(((M4)a & mask) | ((M4)b & ~mask)); }
+
+/// Lanes 0..n-1 set (n <= 4).
+inline M4 first_lanes4(std::size_t n) {
+  const M4 lane = M4{0, 1, 2, 3};
+  return lane < M4{static_cast<std::int32_t>(n), static_cast<std::int32_t>(n), static_cast<std::int32_t>(n),
+                   static_cast<std::int32_t>(n)};
+}
+
+/// Bit j set when lane j of the mask is (movmskps on SSE; a weighted sum of the lanes on NEON).
+inline unsigned bits4(M4 m) {
+#if defined(__SSE2__)
+  return static_cast<unsigned>(_mm_movemask_ps((__m128)m));
+#elif defined(__aarch64__)
+  const uint32x4_t w = {1u, 2u, 4u, 8u};
+  return vaddvq_u32(vandq_u32((uint32x4_t)m, w));
+#else
+  return (m[0] ? 1u : 0u) | (m[1] ? 2u : 0u) | (m[2] ? 4u : 0u) | (m[3] ? 8u : 0u);
+#endif
+}
+
+/// The sum of the four lanes, ((0 + 2) + (1 + 3)).
+inline float sum4(F4 x) {
+  return (x[0] + x[2]) + (x[1] + x[3]);
+}
+
+/// Two lanes of S as floats, written to dst[0], dst[1] (round to nearest).
+template <typename S>
+inline void store2f(float* dst, V2<S> x) {
+  typedef float F2 __attribute__((vector_size(8)));
+  const F2 f = __builtin_convertvector(x, F2);
+  __builtin_memcpy(dst, &f, sizeof f);
+}
+
+/// Both lanes of a mask set.
+template <typename S>
+inline bool all(M2<S> m) {
+  return (m[0] & m[1]) != 0;
+}
+
+/// The six entries (00 10 20 11 21 22) of the lower Cholesky factor L of a symmetric positive-
+/// definite 3x3 matrix W = L L^T given by its six distinct entries (00 01 02 11 12 22), per
+/// lane, so that e^T W e = |L^T e|^2: a sum of squares, with no cancellation along the depth
+/// direction (whose weight is ~1e-5 of the lateral one at 80 m). `ok`: the lanes whose W is
+/// positive definite (inverse_spd3's mask); the others, and a lane whose pivot rounds to <= 0,
+/// get NaN entries, so that their metric is NaN and the row is never an inlier. The failed lanes
+/// are factored as the identity (no division by zero).
+template <typename S>
+inline void cholesky3(const V2<S> (&w_in)[6], M2<S> ok, V2<S> (&l)[6]) {
+  typedef V2<S> V;
+  typedef M2<S> M;
+  V w[6] = {w_in[0], w_in[1], w_in[2], w_in[3], w_in[4], w_in[5]};
+  const bool every = all<S>(ok);
+  if (!every) {
+    const V id[6] = {splat(S(1)), splat(S(0)), splat(S(0)), splat(S(1)), splat(S(0)), splat(S(1))};
+    for (int j = 0; j < 6; ++j) w[j] = (V)(((M)w[j] & ok) | ((M)id[j] & ~ok));
+  }
+  const V l00 = sqrt<S>(w[0]);
+  const V i00 = splat(S(1)) / l00;
+  const V l10 = w[1] * i00, l20 = w[2] * i00;
+  const V l11 = sqrt<S>(w[3] - l10 * l10);
+  const V l21 = (w[4] - l20 * l10) / l11;
+  const V l22 = sqrt<S>(w[5] - l20 * l20 - l21 * l21);
+  l[0] = l00;
+  l[1] = l10;
+  l[2] = l20;
+  l[3] = l11;
+  l[4] = l21;
+  l[5] = l22;
+  if (!every) {
+    const V nan = splat(std::numeric_limits<S>::quiet_NaN());
+    for (int j = 0; j < 6; ++j) l[j] = (V)(((M)l[j] & ok) | ((M)nan & ~ok));
+  }
 }
 
 }  // namespace lanes
