@@ -1105,6 +1105,7 @@ bool MotionEstimator<S>::hypothesis_paper(const std::uint32_t* sample, std::size
 // list (optional): the indices of the counted points, complete unless the score bailed out.
 template <typename S>
 S MotionEstimator<S>::score(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const {
+  if (cfg_.method == EstimatorMethod::kPaper) return score_double(m, w_prior_, bail_out, inliers, list);
   return list ? score_impl<true>(m, bail_out, inliers, list) : score_impl<false>(m, bail_out, inliers, nullptr);
 }
 
@@ -1144,10 +1145,50 @@ S MotionEstimator<S>::score_impl(const Model& m, S bail_out, std::uint32_t& inli
   return static_cast<S>(sum);
 }
 
+// The paper method's metric: d^2 = e^T W e in S, two rows per instruction (residual2_lanes), the
+// sum formed row by row. Its RANSAC runs each sample's DE from a box around the prior, and with
+// the estimator's last estimate as the prior a sequence of pairs is chaotic: measured with the
+// float metric, the bench driver's chain of 100 pairs at 20 m took another path at its second
+// pair and cost 6.7 M instructions per pair instead of 3.2 M (identical results with zero motion
+// as the prior; docs/results.md section 4). Kept in S so that paper-4M's figures stand as measured.
+template <typename S>
+S MotionEstimator<S>::score_double(const Model& m, const Mat3<S>* W, S bail_out, std::uint32_t& inliers,
+                                   std::uint32_t* list) const {
+  const S thr2 = cfg_.inlier_threshold_px * cfg_.inlier_threshold_px;
+  S sum = S(0);
+  inliers = 0;
+  lanes::V2<S> Am[3][3], Arc[3];
+  splat3(m.A, Am);
+  const Vec3<S> arc = m.A * m.r_c;
+  for (int r = 0; r < 3; ++r) Arc[r] = lanes::splat(arc(r));
+  for (std::size_t k = 0; k < nvalid_; k += 2) {  // nvalid_ <= kMaxLandmarks
+    const bool two = k + 1 < nvalid_;
+    const std::size_t k1 = two ? k + 1 : k;
+    const lanes::V2<S> d2 = residual2_lanes(Am, Arc, p0_[k], p0_[k1], p1_[k], p1_[k1], W[k], W[k1]);
+    for (int ln = 0; ln < 2; ++ln) {
+      if (ln == 1 && !two) break;  // an odd count: the second lane repeats the first point
+      if (d2[ln] < thr2) {
+        sum += d2[ln];
+        if (list) list[inliers] = static_cast<std::uint32_t>(k + ln);
+        ++inliers;
+      } else {
+        sum += thr2;
+      }
+    }
+    if (sum >= bail_out) return sum;
+  }
+  return sum;
+}
+
 // Indices of the points with d_i < threshold under the weights whose metric factors are lw
 // (the float metric of score()); returns their number.
 template <typename S>
 std::size_t MotionEstimator<S>::inlier_list(const Model& m, const MetricWeights& lw, std::uint32_t* idx) const {
+  if (cfg_.method == EstimatorMethod::kPaper) {  // the metric in S (score_double)
+    std::uint32_t n = 0;
+    score_double(m, w_exact_, S(3.0e38), n, idx);
+    return n;
+  }
   typedef lanes::F4 F;
   const F thr2 = lanes::splat4(static_cast<float>(cfg_.inlier_threshold_px * cfg_.inlier_threshold_px));
   F Am[3][3], Arc[3];

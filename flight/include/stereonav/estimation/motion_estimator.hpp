@@ -178,6 +178,7 @@ class MotionEstimator {
   template <bool kList>
   S score_impl(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const;
   std::size_t inlier_list(const Model& m, const MetricWeights& lw, std::uint32_t* idx) const;
+  S score_double(const Model& m, const Mat3<S>* W, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const;
   static Model make_model(const Vec3<S>& sigma, const Vec3<S>& r_c);
   struct ReportSums {
     S L, r2;       //!< eq 13 sum [-]; weighted residual sum [px^2]
