@@ -277,42 +277,57 @@ TEST(Lanes, TriangulateLanesMatchesTheScalarTriangulation) {
   check_triangulate_lanes<float>();
 }
 
-// The inlier metric's kernels (four float lanes, and the Cholesky factor it reads). Reference: the
-// weighted residual e^T W e in double with Eigen's inverse, on the estimator's covariance shape.
-TEST(Lanes, CholeskyFactorReproducesTheWeightAndRefusesWhatIsNotPositiveDefinite) {
+// The weight and the inlier metric's factor (lanes::inverse_factor_spd3), and the metric itself in
+// float. References: Eigen's general inverse and e^T W e in double, on the estimator's covariance
+// shape (random_spd: depth/lateral variance ratios up to 1e5).
+TEST(Lanes, CholeskyInverseMatchesEigenAndRefusesWhatIsNotPositiveDefinite) {
   Prng rng(41);
   for (int trial = 0; trial < 2000; ++trial) {
-    const Mat3<double> Wa = random_spd(rng).inverse(), Wb = random_spd(rng).inverse();
-    lanes::V2<double> w[6], l[6];
-    pack(Wa, Wb, w);
-    const lanes::M2<double> ok = lanes::M2<double>{-1, -1};
-    lanes::cholesky3<double>(w, ok, l);
+    const Mat3<double> Ma = random_spd(rng), Mb = random_spd(rng);
+    lanes::V2<double> m[6], w[6], q[6];
+    pack(Ma, Mb, m);
+    const lanes::M2<double> ok = lanes::inverse_factor_spd3<double>(m, w, q);
+    ASSERT_TRUE(ok[0] && ok[1]) << trial;
     for (int ln = 0; ln < 2; ++ln) {
-      const Mat3<double>& W = ln == 0 ? Wa : Wb;
-      Mat3<double> L = Mat3<double>::Zero();
-      for (int j = 0; j < 6; ++j) L(kCol[j], kRow[j]) = l[j][ln];  // entries 00 10 20 11 21 22
-      EXPECT_LE((L * L.transpose() - W).norm(), 1e-9 * W.norm()) << trial;
-      EXPECT_GT(L(0, 0), 0.0);
-      EXPECT_GT(L(1, 1), 0.0);
-      EXPECT_GT(L(2, 2), 0.0);
+      const Mat3<double>& M = ln == 0 ? Ma : Mb;
+      const Mat3<double> ref = M.inverse();
+      EXPECT_LE((lane_matrix<double>(w, ln) - ref).norm(), grouping_tolerance(M, ref) * ref.norm()) << trial;
+      Mat3<double> Q = Mat3<double>::Zero();  // entries 00 10 11 20 21 22
+      Q(0, 0) = q[0][ln];
+      Q(1, 0) = q[1][ln];
+      Q(1, 1) = q[2][ln];
+      Q(2, 0) = q[3][ln];
+      Q(2, 1) = q[4][ln];
+      Q(2, 2) = q[5][ln];
+      // Q is the inverse of M's Cholesky factor: Q M Q^T = I
+      EXPECT_LE((Q * M * Q.transpose() - Mat3<double>::Identity()).norm(), 1e-9) << trial;
     }
   }
-  // A lane inverse_spd3 refused (all entries +0) gets NaN, the other lane its factor.
-  const Mat3<double> W = random_spd(rng).inverse();
-  lanes::V2<double> w[6], l[6];
-  pack(W, Mat3<double>::Zero().eval(), w);
-  lanes::cholesky3<double>(w, lanes::M2<double>{-1, 0}, l);
-  for (int j = 0; j < 6; ++j) {
-    EXPECT_TRUE(std::isfinite(l[j][0]));
-    EXPECT_TRUE(std::isnan(l[j][1]));
+  // Refused lanes: W = +0 and Q = NaN, the other lane untouched; not positive definite, NaN, Inf.
+  const Mat3<double> good = random_spd(rng);
+  Mat3<double> indefinite = good;
+  indefinite(2, 2) = -indefinite(2, 2);
+  Mat3<double> with_nan = good, with_inf = good;
+  with_nan(1, 2) = with_nan(2, 1) = std::numeric_limits<double>::quiet_NaN();
+  with_inf(0, 0) = std::numeric_limits<double>::infinity();
+  for (const Mat3<double>& bad : {indefinite, with_nan, with_inf, Mat3<double>::Zero().eval()}) {
+    lanes::V2<double> m[6], w[6], q[6];
+    pack(good, bad, m);
+    const lanes::M2<double> ok = lanes::inverse_factor_spd3<double>(m, w, q);
+    EXPECT_TRUE(ok[0] != 0 && ok[1] == 0);
+    for (int j = 0; j < 6; ++j) {
+      EXPECT_TRUE(std::isfinite(w[j][0]) && std::isfinite(q[j][0]));
+      EXPECT_EQ(w[j][1], 0.0);
+      EXPECT_FALSE(std::signbit(w[j][1]));
+      EXPECT_TRUE(std::isnan(q[j][1]));
+    }
   }
-  EXPECT_NEAR(l[0][0], std::sqrt(W(0, 0)), 1e-12 * std::sqrt(W(0, 0)));
 }
 
 TEST(Lanes, FloatMetricMatchesTheDoubleWeightedResidualAlongTheDepthAxis) {
-  // d^2 = |L^T e|^2 in float against e^T W e in double, for residuals mostly along the depth axis
-  // (the cancellation a float e^T W e would suffer: ~eps * depth/lateral ratio relative) and
-  // mixed ones, at depth/lateral variance ratios up to 1e6 (80 m, B = 0.3 m: 3e5).
+  // d^2 = |Q e|^2 in float against e^T W e in double, for residuals mostly along the depth axis
+  // (where a float e^T W e cancels: ~eps * depth/lateral variance ratio relative) and mixed
+  // ones, at ratios up to 1e6 (80 m, B = 0.3 m: 3e5).
   Prng rng(42);
   double worst = 0.0;
   for (int trial = 0; trial < 4000; ++trial) {
@@ -321,19 +336,20 @@ TEST(Lanes, FloatMetricMatchesTheDoubleWeightedResidualAlongTheDepthAxis) {
     const double ratio = std::pow(10.0, rng.uniform(0.0, 6.0));
     const Mat3<double> M = Mat3<double>::Identity() * lateral + t * t.transpose() * (lateral * ratio);
     const Mat3<double> W = M.inverse();
-    // a residual of d ~ 1-10 sigma, along the depth axis plus a lateral part
+    // a residual of d ~ 1-10 sigma along the depth axis plus a lateral part
     const Vec3<double> lat = Vec3<double>(rng.normal<double>(), rng.normal<double>(), rng.normal<double>()).cross(t);
     const Vec3<double> e = t * (std::sqrt(lateral * ratio) * rng.uniform(1.0, 10.0)) +
                            lat * (std::sqrt(lateral) * rng.uniform(0.0, 3.0));
     const double ref = e.dot(W * e);
-    lanes::V2<double> w[6], l[6];
-    pack(W, W, w);
-    lanes::cholesky3<double>(w, lanes::M2<double>{-1, -1}, l);
-    const float u0 = static_cast<float>(l[0][0]) * static_cast<float>(e(0)) +
-                     static_cast<float>(l[1][0]) * static_cast<float>(e(1)) +
-                     static_cast<float>(l[2][0]) * static_cast<float>(e(2));
-    const float u1 = static_cast<float>(l[3][0]) * static_cast<float>(e(1)) + static_cast<float>(l[4][0]) * static_cast<float>(e(2));
-    const float u2 = static_cast<float>(l[5][0]) * static_cast<float>(e(2));
+    lanes::V2<double> m[6], w[6], q[6];
+    pack(M, M, m);
+    lanes::inverse_factor_spd3<double>(m, w, q);
+    float qf[6], ef[3];
+    for (int j = 0; j < 6; ++j) qf[j] = static_cast<float>(q[j][0]);
+    for (int r = 0; r < 3; ++r) ef[r] = static_cast<float>(e(r));
+    const float u0 = qf[0] * ef[0];
+    const float u1 = qf[1] * ef[0] + qf[2] * ef[1];
+    const float u2 = qf[3] * ef[0] + qf[4] * ef[1] + qf[5] * ef[2];
     const double got = static_cast<double>(u0 * u0 + u1 * u1 + u2 * u2);
     worst = std::max(worst, std::abs(got - ref) / ref);
   }

@@ -132,13 +132,14 @@ template <typename S>
 
 /// One point's weight W = (h0sq G + a a^T / 2 + Sigma1)^-1 = (A Sigma0 A^T + Sigma1)^-1
 /// (compute_weights), for two points at once (lane 0: ta, Ca; lane 1: tb, Cb): a = A t0 and the
-/// six distinct entries w of W, W = 0 in a lane whose matrix is not positive definite. Am, Gm: A
-/// and G = lateral_axes(A) in both lanes.
+/// six distinct entries w of W, W = 0 in a lane whose matrix is not positive definite, and the
+/// inlier metric's factor q of the same W (lanes::inverse_factor_spd3: NaN in such a lane). Am,
+/// Gm: A and G = lateral_axes(A) in both lanes.
 template <typename S>
 [[gnu::always_inline]] inline lanes::M2<S> point_weight_lanes(const lanes::V2<S> (&Am)[3][3], const lanes::V2<S> (&Gm)[3][3],
                                                       lanes::V2<S> h0, const Vec3<S>& ta, const Vec3<S>& tb,
                                                       const Mat3<S>& Ca, const Mat3<S>& Cb, lanes::V2<S> (&av)[3],
-                                                      lanes::V2<S> (&w)[6]) {
+                                                      lanes::V2<S> (&w)[6], lanes::V2<S> (&q)[6]) {
   typedef lanes::V2<S> V;
   const V t[3] = {V{ta(0), tb(0)}, V{ta(1), tb(1)}, V{ta(2), tb(2)}};
   for (int r = 0; r < 3; ++r) av[r] = Am[r][0] * t[0] + Am[r][1] * t[1] + Am[r][2] * t[2];
@@ -148,7 +149,7 @@ template <typename S>
     const int r = kSymRow[j], c = kSymCol[j];
     m[j] = h0 * Gm[r][c] + (half * av[r]) * av[c] + V{Ca(r, c), Cb(r, c)};
   }
-  return lanes::inverse_spd3<S>(m, w);
+  return lanes::inverse_factor_spd3<S>(m, w, q);
 }
 
 /// Lane ln of (av, w) into one point's a and (full, symmetric) W.
@@ -183,8 +184,8 @@ template <typename S>
   return e[0] * y0 + e[1] * y1 + e[2] * y2;
 }
 
-/// The inlier metric of four rows k..k+3 (one per lane, float): d^2 = |L^T e|^2 with e = p1 - A p0 +
-/// A r_c and L the factor of the row's W (MetricWeights), so d^2 = e^T W e. p0, p1, l: the
+/// The inlier metric of four rows k..k+3 (one per lane, float): d^2 = |Q e|^2 with e = p1 - A p0 +
+/// A r_c and Q the factor of the row's W = Q^T Q (MetricWeights), so d^2 = e^T W e. p0, p1, l: the
 /// structure-of-arrays columns (x, y, z; the six factor entries). Am, Arc: A and A r_c in float.
 [[gnu::always_inline]] inline lanes::F4 metric4(const lanes::F4 (&Am)[3][3], const lanes::F4 (&Arc)[3],
                                                 const float (&p0)[3][cap::kMaxLandmarks],
@@ -199,9 +200,9 @@ template <typename S>
     e[r] = y - (Am[r][0] * x[0] + Am[r][1] * x[1] + Am[r][2] * x[2]) + Arc[r];
   }
   for (int j = 0; j < 6; ++j) __builtin_memcpy(&L[j], &l[j][k], sizeof(F));
-  const F u0 = L[0] * e[0] + L[1] * e[1] + L[2] * e[2];  // (L^T e): L lower, entries 00 10 20 11 21 22
-  const F u1 = L[3] * e[1] + L[4] * e[2];
-  const F u2 = L[5] * e[2];
+  const F u0 = L[0] * e[0];  // Q e: Q lower, entries 00 10 11 20 21 22
+  const F u1 = L[1] * e[0] + L[2] * e[1];
+  const F u2 = L[3] * e[0] + L[4] * e[1] + L[5] * e[2];
   return u0 * u0 + u1 * u1 + u2 * u2;
 }
 
@@ -354,21 +355,12 @@ void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Mat3<S>* W, Vec3<S>* 
   splat3(lateral_axes(A), Gm);
   for (std::size_t k = 0; k < nvalid_; k += 2) {  // nvalid_ <= kMaxLandmarks
     const std::size_t k1 = k + 1 < nvalid_ ? k + 1 : k;
-    lanes::V2<S> av[3], w[6];
-    point_weight_lanes(Am, Gm, lanes::V2<S>{h0sq_[k], h0sq_[k1]}, t0_[k], t0_[k1], cov1_[k], cov1_[k1], av, w);
+    lanes::V2<S> av[3], w[6], q[6];
+    point_weight_lanes(Am, Gm, lanes::V2<S>{h0sq_[k], h0sq_[k1]}, t0_[k], t0_[k1], cov1_[k], cov1_[k1], av, w, q);
     store_weight_lane(av, w, 0, a[k], W[k]);
     if (k1 != k) store_weight_lane(av, w, 1, a[k1], W[k1]);
-  }
-  // The metric's factors in a pass of their own (fused into the loop above, the longer loop's
-  // spills cost more than the reloads of W).
-  for (std::size_t k = 0; k < nvalid_; k += 2) {  // nvalid_ <= kMaxLandmarks
-    const std::size_t k1 = k + 1 < nvalid_ ? k + 1 : k;
-    lanes::V2<S> w[6], l[6];
-    load_weight_lanes(W[k], W[k1], w);
-    // inverse_spd3 leaves a W that is not positive definite all +0; a positive-definite one has W_00 > 0
-    lanes::cholesky3<S>(w, lanes::greater<S>(w[0], lanes::splat(S(0))), l);
     // rows k and k + 1 (k + 1 < kMaxLandmarks: k is even); for an odd count, row k + 1 is padding
-    for (int j = 0; j < 6; ++j) lanes::store2f<S>(&lw.l[j][k], l[j]);
+    for (int j = 0; j < 6; ++j) lanes::store2f<S>(&lw.l[j][k], q[j]);
   }
   for (std::size_t k = nvalid_ + (nvalid_ & 1u); k < metric_rows(nvalid_) && k < cap::kMaxLandmarks; ++k)
     for (int j = 0; j < 6; ++j) lw.l[j][k] = 0.0f;
@@ -693,7 +685,8 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
       }
       const V h0 = V{h0sq_[i0], h0sq_[i1]};
       if (reform) {  // a = A t0, W = (h0sq G + a a^T / 2 + Sigma1)^-1 (point_weight)
-        point_weight_lanes(Am, Gm, h0, t0_[i0], t0_[i1], cov1_[i0], cov1_[i1], av, w);
+        V q[6];  // (the metric's factor: not kept, docs/results.md section 4)
+        point_weight_lanes(Am, Gm, h0, t0_[i0], t0_[i1], cov1_[i0], cov1_[i1], av, w, q);
         store_weight_lane(av, w, 0, a[i0], W[i0]);
         if (two) store_weight_lane(av, w, 1, a[i1], W[i1]);
       } else {

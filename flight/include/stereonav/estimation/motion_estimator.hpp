@@ -142,8 +142,9 @@ class MotionEstimator {
   };
   struct System;  // weighted normal equations
   /// The inlier metric's copy of a weight set, in float and structure of arrays (four rows per
-  /// instruction, lanes::F4): the lower Cholesky factor L of each row's W (entries 00 10 20 11 21
-  /// 22), so that d^2 = |L^T e|^2; NaN for a row whose W is not positive definite.
+  /// instruction, lanes::F4): the factor Q of each row's W = Q^T Q (Q = R^-1, R the Cholesky
+  /// factor of the row's covariance; entries 00 10 11 20 21 22), so that d^2 = |Q e|^2; NaN for a
+  /// row whose covariance is not positive definite.
   struct MetricWeights {
     alignas(16) float l[6][cap::kMaxLandmarks];
   };

@@ -162,39 +162,57 @@ inline bool all(M2<S> m) {
   return (m[0] & m[1]) != 0;
 }
 
-/// The six entries (00 10 20 11 21 22) of the lower Cholesky factor L of a symmetric positive-
-/// definite 3x3 matrix W = L L^T given by its six distinct entries (00 01 02 11 12 22), per
-/// lane, so that e^T W e = |L^T e|^2: a sum of squares, with no cancellation along the depth
-/// direction (whose weight is ~1e-5 of the lateral one at 80 m). `ok`: the lanes whose W is
-/// positive definite (inverse_spd3's mask); the others, and a lane whose pivot rounds to <= 0,
-/// get NaN entries, so that their metric is NaN and the row is never an inlier. The failed lanes
-/// are factored as the identity (no division by zero).
+/// Lane-wise inverse of a symmetric positive-definite 3x3 matrix M (six distinct entries 00 01 02
+/// 11 12 22) through its Cholesky factor: M = R R^T (R lower), Q = R^-1 (lower) and W = M^-1 =
+/// Q^T Q. w: W's six distinct entries (00 01 02 11 12 22); q: Q's entries (00 10 11 20 21 22),
+/// so that e^T W e = |Q e|^2, a sum of squares (the inlier metric: no cancellation along the
+/// depth axis, whose weight is ~1e-5 of the lateral one at 80 m). Three divisions, no adjugate:
+/// at the estimator's condition numbers (1e5) the factor loses ~eps * kappa^(1/2) where the
+/// cofactors lose ~eps * kappa. A lane whose M is not positive definite (a pivot not > 0) or not
+/// finite gets W = +0 and Q = NaN, so that it carries no weight in a fit and its metric is NaN
+/// (never an inlier); the mask says which lanes passed. (Lanes that fail may divide by zero or
+/// take the root of a negative number: no trap, IEEE default, and they are overwritten.)
 template <typename S>
-inline void cholesky3(const V2<S> (&w_in)[6], M2<S> ok, V2<S> (&l)[6]) {
+inline M2<S> inverse_factor_spd3(const V2<S> (&m)[6], V2<S> (&w)[6], V2<S> (&q)[6]) {
   typedef V2<S> V;
   typedef M2<S> M;
-  V w[6] = {w_in[0], w_in[1], w_in[2], w_in[3], w_in[4], w_in[5]};
-  const bool every = all<S>(ok);
-  if (!every) {
-    const V id[6] = {splat(S(1)), splat(S(0)), splat(S(0)), splat(S(1)), splat(S(0)), splat(S(1))};
-    for (int j = 0; j < 6; ++j) w[j] = (V)(((M)w[j] & ok) | ((M)id[j] & ~ok));
-  }
-  const V l00 = sqrt<S>(w[0]);
-  const V i00 = splat(S(1)) / l00;
-  const V l10 = w[1] * i00, l20 = w[2] * i00;
-  const V l11 = sqrt<S>(w[3] - l10 * l10);
-  const V l21 = (w[4] - l20 * l10) / l11;
-  const V l22 = sqrt<S>(w[5] - l20 * l20 - l21 * l21);
-  l[0] = l00;
-  l[1] = l10;
-  l[2] = l20;
-  l[3] = l11;
-  l[4] = l21;
-  l[5] = l22;
-  if (!every) {
+  const V one = splat(S(1)), zero = splat(S(0));
+  const V r00 = sqrt<S>(m[0]);
+  const V q00 = one / r00;
+  const V r10 = m[1] * q00, r20 = m[2] * q00;
+  const V t11 = m[3] - r10 * r10;
+  const V r11 = sqrt<S>(t11);
+  const V q11 = one / r11;
+  const V r21 = (m[4] - r20 * r10) * q11;
+  const V t22 = m[5] - r20 * r20 - r21 * r21;
+  const V r22 = sqrt<S>(t22);
+  const V q22 = one / r22;
+  const V q10 = -(r10 * q00) * q11;
+  const V q21 = -(r21 * q11) * q22;
+  const V q20 = -(r20 * q00 + r21 * q10) * q22;
+  w[0] = q00 * q00 + q10 * q10 + q20 * q20;
+  w[1] = q10 * q11 + q20 * q21;
+  w[2] = q20 * q22;
+  w[3] = q11 * q11 + q21 * q21;
+  w[4] = q21 * q22;
+  w[5] = q22 * q22;
+  q[0] = q00;
+  q[1] = q10;
+  q[2] = q11;
+  q[3] = q20;
+  q[4] = q21;
+  q[5] = q22;
+  M ok = greater<S>(m[0], zero) & greater<S>(t11, zero) & greater<S>(t22, zero) &
+         finite<S>(m[0] + m[1] + m[2] + m[3] + m[4] + m[5]) &
+         finite<S>(w[0] + w[1] + w[2] + w[3] + w[4] + w[5]) & finite<S>(q10 + q20 + q21);
+  if (!all<S>(ok)) {
     const V nan = splat(std::numeric_limits<S>::quiet_NaN());
-    for (int j = 0; j < 6; ++j) l[j] = (V)(((M)l[j] & ok) | ((M)nan & ~ok));
+    for (int j = 0; j < 6; ++j) {
+      w[j] = select<S>(ok, w[j]);
+      q[j] = (V)(((M)q[j] & ok) | ((M)nan & ~ok));
+    }
   }
+  return ok;
 }
 
 }  // namespace lanes
