@@ -1001,8 +1001,14 @@ bool MotionEstimator<S>::hypothesis_fast(const std::uint32_t* sample, std::size_
   if (!triad_motion(p0_[sample[0]], p0_[sample[1]], p0_[sample[2]], p1_[sample[0]], p1_[sample[1]],
                     p1_[sample[2]], R, t))
     return false;
-  const Model tri = make_model(mrp_from_dcm(R), Vec3<S>(-R.transpose() * t));
-  const bool from_prior = !(cost_of(tri, w_prior_, sample, n) < cost_of(prior, w_prior_, sample, n));
+  Model tri;  // (A is the triad's own rotation: no round trip through the MRP)
+  tri.A = R;
+  tri.sigma = mrp_short(mrp_from_dcm(R));
+  tri.r_c = -R.transpose() * t;
+  // the sample's cost under the prior: its rows' d^2 from the prior's score (float metric)
+  S cost_prior = S(0);
+  for (std::size_t k = 0; k < n; ++k) cost_prior += static_cast<S>(d2_prior_[sample[k]]);  // n <= kMaxSampleSize
+  const bool from_prior = !(cost_of(tri, w_prior_, sample, n) < cost_prior);
   if (!from_prior) start = tri;
   const Vec3<S> pivot = centroid_t1(sample, n);
   const System sys = accumulate(start, w_prior_, sample, n, pivot);
@@ -1102,9 +1108,18 @@ S MotionEstimator<S>::score(const Model& m, S bail_out, std::uint32_t& inliers, 
   return list ? score_impl<true>(m, bail_out, inliers, list) : score_impl<false>(m, bail_out, inliers, nullptr);
 }
 
+// The prior's score (no bail-out), keeping every row's d^2 under the prior in d2_prior_ for the
+// fast hypotheses' choice of start (hypothesis_fast).
 template <typename S>
-template <bool kList>
-S MotionEstimator<S>::score_impl(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const {
+S MotionEstimator<S>::score_prior(const Model& prior, std::uint32_t& inliers) {
+  if (cfg_.method == EstimatorMethod::kPaper) return score_double(prior, w_prior_, S(3.0e38), inliers, nullptr);
+  return score_impl<false, true>(prior, S(3.0e38), inliers, nullptr, d2_prior_);
+}
+
+template <typename S>
+template <bool kList, bool kKeep>
+S MotionEstimator<S>::score_impl(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list,
+                                 float* keep) const {
   typedef lanes::F4 F;
   const float thr2s = static_cast<float>(cfg_.inlier_threshold_px * cfg_.inlier_threshold_px);
   const F thr2 = lanes::splat4(thr2s);
@@ -1114,6 +1129,7 @@ S MotionEstimator<S>::score_impl(const Model& m, S bail_out, std::uint32_t& inli
   std::uint32_t n = 0;
   for (std::size_t k = 0; k < nvalid_; k += 4) {  // nvalid_ <= kMaxLandmarks
     const F d2 = metric4(Am, Arc, mp_.p0, mp_.p1, lw_prior_.l, k);
+    if constexpr (kKeep) __builtin_memcpy(keep + k, &d2, sizeof d2);  // k + 4 <= kMaxLandmarks
     lanes::M4 in = d2 < thr2;  // false for NaN (a W that is not positive definite)
     F part = lanes::blend4(in, d2, thr2);
     if (nvalid_ - k < 4) {  // the last rows: lanes past nvalid_ count nothing
@@ -1287,7 +1303,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   // good one (the last increment of a constant-rate tumble) already sets the adaptive bound.
   Model best = prior;
   std::uint32_t best_inl = 0;
-  S best_score = score(prior, S(3.0e38), best_inl);
+  S best_score = score_prior(prior, best_inl);
   const S nv = static_cast<S>(nvalid_);
   // Iteration cap (issue 10 item 4): the iterations a frame at the lowest specified inlier ratio
   // needs (eq 16), so a frame with fewer inliers (all outliers) costs no more than such a frame.

@@ -176,8 +176,10 @@ class MotionEstimator {
   bool de_fit(const std::uint32_t* idx, std::size_t n, const Model& centre, S box_scale, std::uint32_t generations,
               Model& out);
   S score(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list = nullptr) const;
-  template <bool kList>
-  S score_impl(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const;
+  template <bool kList, bool kKeep = false>
+  S score_impl(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list,
+               float* keep = nullptr) const;
+  S score_prior(const Model& prior, std::uint32_t& inliers);
   std::size_t inlier_list(const Model& m, const MetricWeights& lw, std::uint32_t* idx) const;
   S score_double(const Model& m, const Mat3<S>* W, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const;
   static Model make_model(const Vec3<S>& sigma, const Vec3<S>& r_c);
@@ -224,6 +226,7 @@ class MotionEstimator {
   MetricWeights lw_prior_;  //!< w_prior_'s factors (the inlier metric of score())
   MetricWeights lw_exact_;  //!< w_exact_'s factors (inlier_list())
   MetricPoints mp_;
+  alignas(16) float d2_prior_[cap::kMaxLandmarks];  //!< every row's d^2 under the prior (score_prior)
   std::uint32_t scratch_[cap::kMaxLandmarks];
   std::uint32_t sel_[cap::kMaxLandmarks];
   std::uint32_t sel2_[cap::kMaxLandmarks];
