@@ -451,25 +451,35 @@ Vec3<S> MotionEstimator<S>::centroid_t1(const std::uint32_t* idx, std::size_t n)
 
 namespace {
 
-/// Cholesky factor L (lower, row-major plain array) of a symmetric positive-definite 6x6 matrix
-/// given by its lower triangle; fixed size, plain arrays (Eigen's LDLT pivots through dynamic
-/// blocks: ~10x slower here). False when a pivot is not positive relative to the matrix scale.
-template <typename S>
-bool cholesky6(const S (&H)[6][6], S (&L)[6][6]) {
-  S scale = S(0);
-  for (int i = 0; i < 6; ++i) scale = H[i][i] > scale ? H[i][i] : scale;
-  if (!(scale > S(0)) || !is_finite(scale)) return false;
+/// Cholesky factor L (lower, row-major plain array) of the symmetric positive-definite 6x6 matrix
+/// H + lambda diag H, its lower triangle read from H (the only part the normal matrices' users
+/// rely on); fixed size, plain arrays (Eigen's LDLT pivots through dynamic blocks: ~10x slower
+/// here). False when a diagonal entry is not positive and finite, or a pivot is not positive
+/// relative to its own diagonal entry: the test of the Jacobi-scaled matrix D H D (D =
+/// diag(1/sqrt(H_ii)), unit diagonal), whose pivots are H's times D_jj^2. Rotation [rad] and
+/// translation [m] columns differ by many orders of magnitude, so one scale for all pivots let
+/// rounding through in float (the clang sanitizer build: kDegenerate on a good float pair).
+/// Cholesky's rounding does not depend on a diagonal scaling (van der Sluis), so the factor is
+/// formed on H itself: the scaled matrix, 60 multiplications and six square roots per call, is
+/// not formed (docs/results.md section 4).
+template <typename T>
+bool factor6(const Mat6<T>& H, T lambda, T (&L)[6][6]) {
+  T hd[6];
+  for (int i = 0; i < 6; ++i) {
+    hd[i] = H(i, i) + lambda * H(i, i);
+    if (!(hd[i] > T(0)) || !is_finite(hd[i])) return false;
+  }
 #pragma GCC unroll 6
   for (int j = 0; j < 6; ++j) {
-    S d = H[j][j];
+    T d = hd[j];
 #pragma GCC unroll 6
     for (int k = 0; k < j; ++k) d -= L[j][k] * L[j][k];
-    if (!(d > S(1e-13) * scale)) return false;
-    const S ljj = std::sqrt(d);
+    if (!(d > T(1e-13) * hd[j])) return false;
+    const T ljj = std::sqrt(d);
     L[j][j] = ljj;
 #pragma GCC unroll 6
     for (int i = j + 1; i < 6; ++i) {
-      S v = H[i][j];
+      T v = H(i, j);
 #pragma GCC unroll 6
       for (int k = 0; k < j; ++k) v -= L[i][k] * L[j][k];
       L[i][j] = v / ljj;
@@ -498,59 +508,28 @@ void cholesky6_solve(const S (&L)[6][6], S (&b)[6]) {
   }
 }
 
-/// Jacobi scaling D = diag(1/sqrt(H_ii)) of a normal matrix (diagonal hd), so that D H D has a
-/// unit diagonal and the Cholesky pivot test is relative per variable: rotation [rad] and
-/// translation [m] columns differ by many orders of magnitude, and in float the unscaled pivots
-/// fell below rounding (found by the clang sanitizer build: kDegenerate on a good float pair).
-/// False for a non-positive or non-finite diagonal.
-template <typename S>
-bool jacobi_scale(const S (&hd)[6], S (&d)[6]) {
-  for (int i = 0; i < 6; ++i) {
-    if (!(hd[i] > S(0)) || !is_finite(hd[i])) return false;
-    d[i] = S(1) / std::sqrt(hd[i]);
-  }
-  for (int i = 0; i < 6; ++i)
-    if (!is_finite(d[i])) return false;
-  return true;
-}
-
-/// The Cholesky factor of the Jacobi-scaled D (H + lambda diag H) D, its lower triangle read
-/// from H (the only part the normal matrices' users rely on), and the scaling d.
-template <typename T>
-bool scaled_factor(const Mat6<T>& H, T lambda, T (&d)[6], T (&L)[6][6]) {
-  T hd[6];
-  for (int i = 0; i < 6; ++i) hd[i] = H(i, i) + lambda * H(i, i);
-  if (!jacobi_scale(hd, d)) return false;
-  T Hs[6][6];
-  for (int j = 0; j < 6; ++j) {
-    Hs[j][j] = (d[j] * hd[j]) * d[j];
-    for (int i = j + 1; i < 6; ++i) Hs[i][j] = (d[i] * H(i, j)) * d[j];
-  }
-  return cholesky6(Hs, L);
-}
-
-/// Solve (H + lambda diag H) delta = -g (Jacobi-scaled Cholesky, any precision T).
+/// Solve (H + lambda diag H) delta = -g (Cholesky, any precision T).
 template <typename T>
 bool solve6_impl(const Mat6<T>& H, const Vec6<T>& g, T lambda, Vec6<T>& delta) {
-  T d[6], L[6][6];
-  if (!scaled_factor(H, lambda, d, L)) return false;
+  T L[6][6];
+  if (!factor6(H, lambda, L)) return false;
   T x[6];
-  for (int i = 0; i < 6; ++i) x[i] = d[i] * g(i);
+  for (int i = 0; i < 6; ++i) x[i] = g(i);
   cholesky6_solve(L, x);
-  for (int i = 0; i < 6; ++i) delta(i) = -(d[i] * x[i]);
+  for (int i = 0; i < 6; ++i) delta(i) = -x[i];
   return all_finite(delta);
 }
 
-/// H^-1 = D (D H D)^-1 D through the Cholesky factor of the Jacobi-scaled matrix (precision T).
+/// H^-1 through the Cholesky factor (precision T).
 template <typename T>
 bool inverse6_impl(const Mat6<T>& H, Mat6<T>& inv) {
-  T d[6], L[6][6];
-  if (!scaled_factor(H, T(0), d, L)) return false;
+  T L[6][6];
+  if (!factor6(H, T(0), L)) return false;
   for (int j = 0; j < 6; ++j) {
     T x[6] = {T(0), T(0), T(0), T(0), T(0), T(0)};
     x[j] = T(1);
     cholesky6_solve(L, x);
-    for (int i = 0; i < 6; ++i) inv(i, j) = (d[i] * x[i]) * d[j];
+    for (int i = 0; i < 6; ++i) inv(i, j) = x[i];
   }
   return all_finite(inv);
 }
