@@ -622,8 +622,8 @@ bool MotionEstimator<S>::gauss_newton(Model& m, const Mat3<S>* W, const std::uin
 // W = 0, as in compute_weights). The last step is taken without a new linearisation, so its
 // descent is not checked (docs/results.md section 4).
 template <typename S>
-bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, bool weights_at_m,
-                                              const std::uint32_t* idx, std::size_t n, std::uint32_t steps,
+bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, MetricWeights& lw,
+                                              bool weights_at_m, const std::uint32_t* idx, std::size_t n, std::uint32_t steps,
                                               Mat6<double>& H_out) {
   if (n < 3) return false;
   const Vec3<S> pivot = centroid_t1(idx, n);
@@ -664,10 +664,14 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
       }
       const V h0 = V{h0sq_[i0], h0sq_[i1]};
       if (reform) {  // a = A t0, W = (h0sq G + a a^T / 2 + Sigma1)^-1 (point_weight)
-        V q[6];  // (the metric's factor: not kept, docs/results.md section 4)
+        V q[6];  // and the inlier metric's factor of the same W, for the next round's classification
         point_weight_lanes(Am, Gm, h0, t0_[i0], t0_[i1], cov1_[i0], cov1_[i1], av, w, q);
         store_weight_lane(av, w, 0, a[i0], W[i0]);
         if (two) store_weight_lane(av, w, 1, a[i1], W[i1]);
+        for (int j = 0; j < 6; ++j) {
+          lw.l[j][i0] = static_cast<float>(q[j][0]);
+          if (two) lw.l[j][i1] = static_cast<float>(q[j][1]);
+        }
       } else {
         for (int r = 0; r < 3; ++r) av[r] = V{a[i0](r), a[i1](r)};
         load_weight_lanes(W[i0], W[i1], w);
@@ -1423,7 +1427,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       // two: a Gauss-Newton step from within a fraction of a sigma).
       const std::uint32_t steps = round == 0 || cfg_.refine_iterations < 2 ? cfg_.refine_iterations
                                                                             : cfg_.refine_iterations - 1;
-      okr = profile_gauss_newton(m, w_exact_, a_exact_, weights_at_m, cur, ninl, steps, H);
+      okr = profile_gauss_newton(m, w_exact_, a_exact_, lw_exact_, weights_at_m, cur, ninl, steps, H);
       have_h = okr;
     } else {
       okr = gauss_newton(m, w_exact_, cur, ninl, cfg_.refine_iterations, &H, bundle ? S(1e-2) : S(1e-4));

@@ -163,8 +163,8 @@ class MotionEstimator {
   S cost_of(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n) const;
   bool gauss_newton(Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n, std::uint32_t iters,
                     Mat6<double>* H_out, S tol_sigma2 = S(1e-4));
-  bool profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, bool weights_at_m, const std::uint32_t* idx,
-                            std::size_t n, std::uint32_t steps, Mat6<double>& H_out);
+  bool profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, MetricWeights& lw, bool weights_at_m,
+                            const std::uint32_t* idx, std::size_t n, std::uint32_t steps, Mat6<double>& H_out);
   bool bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, std::uint32_t max_linearisations,
                      Mat6<double>& H_out);
   bool rigid_sample(const std::uint32_t* sample, std::size_t n) const;
