@@ -1175,12 +1175,10 @@ S MotionEstimator<S>::score_double(const Model& m, const Mat3<S>* W, S bail_out,
 // Indices of the points with d_i < threshold under the weights whose metric factors are lw
 // (the float metric of score()); returns their number.
 template <typename S>
-std::size_t MotionEstimator<S>::inlier_list(const Model& m, const MetricWeights& lw, std::uint32_t* idx,
-                                           float* d2_sum) const {
+std::size_t MotionEstimator<S>::inlier_list(const Model& m, const MetricWeights& lw, std::uint32_t* idx) const {
   if (cfg_.method == EstimatorMethod::kPaper) {  // the metric in S (score_double)
     std::uint32_t n = 0;
     score_double(m, w_exact_, S(3.0e38), n, idx);
-    if (d2_sum) *d2_sum = -1.0f;  // not formed: the report forms it
     return n;
   }
   typedef lanes::F4 F;
@@ -1188,19 +1186,15 @@ std::size_t MotionEstimator<S>::inlier_list(const Model& m, const MetricWeights&
   F Am[3][3], Arc[3];
   metric_model(m.A, m.r_c, Am, Arc);
   std::size_t n = 0;
-  F sum = {};
   for (std::size_t k = 0; k < nvalid_; k += 4) {  // nvalid_ <= kMaxLandmarks
-    const F d2 = metric4(Am, Arc, mp_.p0, mp_.p1, lw.l, k);
-    lanes::M4 in = d2 < thr2;
+    lanes::M4 in = metric4(Am, Arc, mp_.p0, mp_.p1, lw.l, k) < thr2;
     if (nvalid_ - k < 4) in &= lanes::first_lanes4(nvalid_ - k);
-    sum += (F)((lanes::M4)d2 & in);  // the listed rows' d^2 (the report's weighted residual sum)
     unsigned bits = lanes::bits4(in);
     for (int j = 0; j < 4 && bits != 0u; ++j) {  // in row order
       idx[n++] = static_cast<std::uint32_t>(k + static_cast<unsigned>(__builtin_ctz(bits)));
       bits &= bits - 1u;
     }
   }
-  if (d2_sum) *d2_sum = lanes::sum4(sum);
   return n;
 }
 
@@ -1210,7 +1204,7 @@ std::size_t MotionEstimator<S>::inlier_list(const Model& m, const MetricWeights&
 // their covariances.
 template <typename S>
 typename MotionEstimator<S>::ReportSums MotionEstimator<S>::report_sums(const Model& m, const std::uint32_t* idx,
-                                                                       std::size_t n, bool with_r2) const {
+                                                                       std::size_t n) const {
   typedef lanes::V2<S> V;
   V Am[3][3], Arc[3], rc[3];
   splat3(m.A, Am);
@@ -1238,9 +1232,8 @@ typename MotionEstimator<S>::ReportSums MotionEstimator<S>::report_sums(const Mo
       res2 += x * x;
     }
     L += lanes::select<S>(keep, res2);
-    if (with_r2)  // (else the caller has it from the final inlier list)
-      r2 += lanes::select<S>(keep, residual2_lanes(Am, Arc, p0_[i0], p0_[i1], p1_[i0], p1_[i1], w_exact_[i0],
-                                                   w_exact_[i1]));
+    r2 += lanes::select<S>(keep, residual2_lanes(Am, Arc, p0_[i0], p0_[i1], p1_[i0], p1_[i1], w_exact_[i0],
+                                                 w_exact_[i1]));
     for (int r = 0; r < 3; ++r) c1[r] += lanes::select<S>(keep, p1[r]);
     for (int j = 0; j < 6; ++j)
       cc[j] += lanes::select<S>(keep, V{cov1_[i0](kSymRow[j], kSymCol[j]), cov1_[i1](kSymRow[j], kSymCol[j])});
@@ -1401,8 +1394,6 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   // factors changed no figure beyond its third digit and cost 3.5 k instructions per pair).
   const bool profile = cfg_.method == EstimatorMethod::kFast && cfg_.refinement == Refinement::kProfile;
   bool weights_at_m = false;
-  float list_r2 = -1.0f;  // the last inlier list's sum of d^2 (the profile refinement's weights)
-  bool r2_at_m = false;
   for (int round = 0; round < rounds; ++round) {
     if (profile && round > 0) {
       weights_at_m = false;
@@ -1419,14 +1410,11 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       A_weights = m.A;
       weights_at_m = true;
     }
-    ninl = inlier_list(m, lw_exact_, cur, &list_r2);
+    ninl = inlier_list(m, lw_exact_, cur);
     if (ninl < cfg_.min_inliers) return fail(Status::kNoConsensus);
     bool same = round > 0 && ninl == nprev;
     for (std::size_t k = 0; k < ninl && same; ++k) same = cur[k] == prev[k];
-    if (same && have_h) {
-      r2_at_m = true;  // the list was formed at m with the weights the report uses
-      break;
-    }
+    if (same && have_h) break;
     bool okr;
     if (cfg_.method == EstimatorMethod::kPaper) {
       // DE on eq 13 over all inliers in a box of half the sample box around the best hypothesis
@@ -1498,11 +1486,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
 
   // Report: L (eq 13) and the weighted RMS over the inliers, the inliers' centroid at t + 1 and
   // its covariance; the per-row inlier mask.
-  // The weighted residual sum: the final inlier list's own when it was formed at m with the
-  // weights w_exact_ holds (the loop's early exit; in float, the inlier metric), else formed here.
-  const bool r2_known = profile && r2_at_m && !(list_r2 < 0.0f);
-  ReportSums rs = report_sums(m, final_idx, ninl, !r2_known);
-  if (r2_known) rs.r2 = static_cast<S>(list_r2);
+  ReportSums rs = report_sums(m, final_idx, ninl);
   // An inlier at r_c or at the camera (a zero-length unit vector of eq 10-11) would make L NaN:
   // a status, not a silent NaN in the result (the last good estimate stays the prior).
   if (!is_finite(rs.L) || !is_finite(rs.r2) || !all_finite(rs.c1) || !all_finite(rs.cc))

@@ -180,8 +180,7 @@ class MotionEstimator {
   S score_impl(const Model& m, S bail_out, std::uint32_t& inliers, std::uint32_t* list,
                float* keep = nullptr) const;
   S score_prior(const Model& prior, std::uint32_t& inliers);
-  std::size_t inlier_list(const Model& m, const MetricWeights& lw, std::uint32_t* idx,
-                          float* d2_sum = nullptr) const;
+  std::size_t inlier_list(const Model& m, const MetricWeights& lw, std::uint32_t* idx) const;
   S score_double(const Model& m, const Mat3<S>* W, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const;
   static Model make_model(const Vec3<S>& sigma, const Vec3<S>& r_c);
   struct ReportSums {
@@ -189,7 +188,7 @@ class MotionEstimator {
     Vec3<S> c1;    //!< [m] sum of the t + 1 points
     Mat3<S> cc;    //!< [m^2] sum of their covariances (unit pixel noise)
   };
-  ReportSums report_sums(const Model& m, const std::uint32_t* idx, std::size_t n, bool with_r2 = true) const;
+  ReportSums report_sums(const Model& m, const std::uint32_t* idx, std::size_t n) const;
 
   StereoCamera<S> cam_;
   EstimatorConfig<S> cfg_;
