@@ -184,3 +184,35 @@ def test_fast_method_refuses_only_samples_holding_a_wrong_match():
     assert sum(r.inconsistent_samples for r in dirty) >= 10
     paper = f.MotionEstimator(CAM, f.EstimatorConfig(method="paper", use_previous_as_prior=False, max_iterations=5))
     assert all(paper.estimate(*rows(fp)).inconsistent_samples == 0 for fp in single_pairs(80.0, 0.75, 3, seed=3))
+
+
+def _triangulation_cov(uvL, uvR, h=1e-3):
+    """Covariance of the triangulated points for unit pixel noise on (u_L, v_L, u_R): J J^T, J by
+    central differences of the simulator's triangulation (independent of the flight code)."""
+    J = np.zeros(uvL.shape[:-1] + (3, 3))
+    for c, (dl, dr) in enumerate((((1, 0), (0, 0)), ((0, 1), (0, 0)), ((0, 0), (1, 0)))):
+        dl, dr = np.array(dl) * h, np.array(dr) * h
+        J[..., :, c] = (cam_mod.triangulate(RIG, uvL + dl, uvR + dr)
+                        - cam_mod.triangulate(RIG, uvL - dl, uvR - dr)) / (2 * h)
+    return J @ np.swapaxes(J, -1, -2)
+
+
+@pytest.mark.parametrize("range_m, tol", [(5.0, 2e-3), (20.0, 0.03), (80.0, 0.12)])
+def test_rms_residual_is_the_inlier_metric_over_the_inliers(range_m, tol):
+    """rms_residual_px = sqrt(mean over the inliers of d^2), d^2 = e^T (A S0 A^T + S1)^-1 e at the
+    returned motion, formed here from the simulator's triangulation. The estimator's weights are
+    those of its last linearisation, one converged step before the result, hence the tolerance:
+    measured 6e-4, 1.4 % and 7.6 % at worst over these 20 pairs at 5, 20 and 80 m, where the
+    depth-to-lateral noise ratio grows with the range."""
+    est = f.MotionEstimator(CAM, f.EstimatorConfig(method="fast", use_previous_as_prior=False))
+    for fp in single_pairs(range_m, 0.75, 20, seed=4):
+        uvL0, uvR0, uvL1, uvR1 = rows(fp)
+        r = est.estimate(uvL0, uvR0, uvL1, uvR1)
+        assert r.status == f.Status.OK
+        A = f.mrp_to_dcm(r.sigma)
+        p0, p1 = cam_mod.triangulate(RIG, uvL0, uvR0), cam_mod.triangulate(RIG, uvL1, uvR1)
+        M = A @ _triangulation_cov(uvL0, uvR0) @ A.T + _triangulation_cov(uvL1, uvR1)
+        e = p1 - (p0 - r.r_c) @ A.T
+        d2 = np.einsum("ki,ki->k", e, np.linalg.solve(M, e[..., None])[..., 0])
+        ref = np.sqrt(np.mean(d2[r.inliers]))
+        assert abs(r.rms_residual_px - ref) <= tol * ref
