@@ -137,47 +137,58 @@ template <typename S>
 /// Gm: A and G = lateral_axes(A) in both lanes.
 template <typename S>
 [[gnu::always_inline]] inline lanes::M2<S> point_weight_lanes(const lanes::V2<S> (&Am)[3][3], const lanes::V2<S> (&Gm)[3][3],
-                                                      lanes::V2<S> h0, const Vec3<S>& ta, const Vec3<S>& tb,
-                                                      const Mat3<S>& Ca, const Mat3<S>& Cb, lanes::V2<S> (&av)[3],
+                                                      lanes::V2<S> h0, const lanes::V2<S> (&t)[3],
+                                                      const lanes::V2<S> (&c1)[6], lanes::V2<S> (&av)[3],
                                                       lanes::V2<S> (&w)[6], lanes::V2<S> (&q)[6]) {
   typedef lanes::V2<S> V;
-  const V t[3] = {V{ta(0), tb(0)}, V{ta(1), tb(1)}, V{ta(2), tb(2)}};
   for (int r = 0; r < 3; ++r) av[r] = Am[r][0] * t[0] + Am[r][1] * t[1] + Am[r][2] * t[2];
   const V half = lanes::splat(S(0.5));
   V m[6];
   for (int j = 0; j < 6; ++j) {
     const int r = kSymRow[j], c = kSymCol[j];
-    m[j] = h0 * Gm[r][c] + (half * av[r]) * av[c] + V{Ca(r, c), Cb(r, c)};
+    m[j] = h0 * Gm[r][c] + (half * av[r]) * av[c] + c1[j];
   }
   return lanes::inverse_factor_spd3<S>(m, w, q);
 }
 
-/// Lane ln of (av, w) into one point's a and (full, symmetric) W.
+/// Two adjacent rows k, k + 1 of a structure-of-arrays column, one per lane (and back).
 template <typename S>
+[[gnu::always_inline]] inline lanes::V2<S> load_pair(const S* column, std::size_t k) {
+  lanes::V2<S> v;
+  __builtin_memcpy(&v, column + k, sizeof v);
+  return v;
+}
+template <typename S>
+[[gnu::always_inline]] inline void store_pair(S* column, std::size_t k, lanes::V2<S> v) {
+  __builtin_memcpy(column + k, &v, sizeof v);
+}
+
+/// Lane ln of (av, w) into row i of a weight set.
+template <typename S, typename Weights>
 [[gnu::always_inline]] inline void store_weight_lane(const lanes::V2<S> (&av)[3], const lanes::V2<S> (&w)[6], int ln,
-                                                     Vec3<S>& a, Mat3<S>& W) {
-  for (int r = 0; r < 3; ++r) a(r) = av[r][ln];
-  for (int j = 0; j < 6; ++j) W(kSymRow[j], kSymCol[j]) = W(kSymCol[j], kSymRow[j]) = w[j][ln];
+                                                     Weights& W, std::size_t i) {
+  for (int r = 0; r < 3; ++r) W.a[r][i] = av[r][ln];
+  for (int j = 0; j < 6; ++j) W.w[j][i] = w[j][ln];
 }
 
-/// The six distinct entries of two points' W, one point per lane.
-template <typename S>
-[[gnu::always_inline]] inline void load_weight_lanes(const Mat3<S>& Wa, const Mat3<S>& Wb, lanes::V2<S> (&w)[6]) {
-  for (int j = 0; j < 6; ++j) w[j] = lanes::V2<S>{Wa(kSymRow[j], kSymCol[j]), Wb(kSymRow[j], kSymCol[j])};
+/// The six distinct entries of rows i0 and i1 of a weight set, one row per lane.
+template <typename S, typename Weights>
+[[gnu::always_inline]] inline void load_weight_lanes(const Weights& W, std::size_t i0, std::size_t i1,
+                                                     lanes::V2<S> (&w)[6]) {
+  for (int j = 0; j < 6; ++j) w[j] = lanes::V2<S>{W.w[j][i0], W.w[j][i1]};
 }
 
-/// d^2 = e^T W e of two points (one per lane), e = p1 - A p0 + A r_c: the inlier metric (score(),
-/// inlier_list()). Am: A in both lanes; Arc: A r_c.
+/// d^2 = e^T W e of two points (one per lane), e = p1 - A p0 + A r_c, w the six distinct entries
+/// of their W (the paper method's metric, score_double(); the report's residual sum). Am: A in
+/// both lanes; Arc: A r_c.
 template <typename S>
 [[gnu::always_inline]] inline lanes::V2<S> residual2_lanes(const lanes::V2<S> (&Am)[3][3], const lanes::V2<S> (&Arc)[3],
                                                           const Vec3<S>& p0a, const Vec3<S>& p0b, const Vec3<S>& p1a,
-                                                          const Vec3<S>& p1b, const Mat3<S>& Wa, const Mat3<S>& Wb) {
+                                                          const Vec3<S>& p1b, const lanes::V2<S> (&w)[6]) {
   typedef lanes::V2<S> V;
   const V x[3] = {V{p0a(0), p0b(0)}, V{p0a(1), p0b(1)}, V{p0a(2), p0b(2)}};
   V e[3];
   for (int r = 0; r < 3; ++r) e[r] = V{p1a(r), p1b(r)} - (Am[r][0] * x[0] + Am[r][1] * x[1] + Am[r][2] * x[2]) + Arc[r];
-  V w[6];
-  load_weight_lanes(Wa, Wb, w);
   const V y0 = w[0] * e[0] + w[1] * e[1] + w[2] * e[2];
   const V y1 = w[1] * e[0] + w[3] * e[1] + w[4] * e[2];
   const V y2 = w[2] * e[0] + w[4] * e[1] + w[5] * e[2];
@@ -302,6 +313,7 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
   // valid points is reached. With count <= budget, s = 1: the rows' own order, results unchanged.
   const std::size_t budget = cfg_.max_points;
   const std::size_t stride = count > budget ? (count + budget - 1) / budget : 1;
+  const bool keep_pixels = cfg_.method == EstimatorMethod::kFast && cfg_.refinement == Refinement::kBundle;
   for (std::size_t j = 0; j < stride && nvalid_ < budget; ++j) {  // stride <= kMaxLandmarks
     for (std::size_t i = j; i < count && nvalid_ < budget; i += stride) {  // count <= kMaxLandmarks
       // frame t in lane 0, t + 1 in lane 1 (geometry/triangulation_lanes.hpp); the camera was
@@ -314,25 +326,36 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
       p0_[nvalid_] = Vec3<S>(tr.r[0][0], tr.r[1][0], tr.r[2][0]);
       p1_[nvalid_] = Vec3<S>(tr.r[0][1], tr.r[1][1], tr.r[2][1]);
       for (int r = 0; r < 3; ++r) {  // the inlier metric's float copy (score(), inlier_list())
-        mp_.p0[r][nvalid_] = static_cast<float>(tr.r[r][0]);
-        mp_.p1[r][nvalid_] = static_cast<float>(tr.r[r][1]);
+        float f[2];
+        lanes::store2f<S>(f, tr.r[r]);  // both frames in one conversion
+        mp_.p0[r][nvalid_] = f[0];
+        mp_.p1[r][nvalid_] = f[1];
       }
       if (cfg_.method == EstimatorMethod::kPaper) m1_[nvalid_] = unit_vector(p1_[nvalid_]);  // eq 10 (the DE cost only)
-      t0_[nvalid_] = Vec3<S>(tr.t[0][0], tr.t[1][0], tr.t[2][0]);
+      for (int r = 0; r < 3; ++r) cov_.t0[r][nvalid_] = tr.t[r][0];
       t1_[nvalid_] = Vec3<S>(tr.t[0][1], tr.t[1][1], tr.t[2][1]);
-      h0sq_[nvalid_] = tr.hsq[0];
+      cov_.h0sq[nvalid_] = tr.hsq[0];
       h1sq_[nvalid_] = tr.hsq[1];
-      cov1_[nvalid_] = covariance_from_factors(t1_[nvalid_], h1sq_[nvalid_]);
-      z0_[nvalid_] = Vec3<S>(uvL_t[i](0), uvL_t[i](1), uvR_t[i](0));
-      z1_[nvalid_] = Vec3<S>(uvL_t1[i](0), uvL_t1[i](1), uvR_t1[i](0));
+      const Mat3<S> c1 = covariance_from_factors(t1_[nvalid_], h1sq_[nvalid_]);
+      for (int e = 0; e < 6; ++e) cov_.c1[e][nvalid_] = c1(kSymRow[e], kSymCol[e]);
+      if (keep_pixels) {  // the bundle adjustment's measurements (its only reader)
+        z0_[nvalid_] = Vec3<S>(uvL_t[i](0), uvL_t[i](1), uvR_t[i](0));
+        z1_[nvalid_] = Vec3<S>(uvL_t1[i](0), uvL_t1[i](1), uvR_t1[i](0));
+      }
       valid_idx_[nvalid_] = static_cast<std::uint32_t>(i);
       ++nvalid_;
     }
   }
   // The metric reads four rows at a time: the rows up to the next multiple of four are zero (its
   // lanes past nvalid_ are masked; kMaxLandmarks is a multiple of four).
-  for (std::size_t k = nvalid_; k < metric_rows(nvalid_) && k < cap::kMaxLandmarks; ++k)
+  for (std::size_t k = nvalid_; k < metric_rows(nvalid_) && k < cap::kMaxLandmarks; ++k) {
     for (int r = 0; r < 3; ++r) mp_.p0[r][k] = mp_.p1[r][k] = 0.0f;
+    // and the covariances' padding row (compute_weights reads rows in pairs): zero, which is not
+    // positive definite, so its weight is W = 0 and its metric factor NaN
+    for (int r = 0; r < 3; ++r) cov_.t0[r][k] = S(0);
+    cov_.h0sq[k] = S(0);
+    for (int j = 0; j < 6; ++j) cov_.c1[j][k] = S(0);
+  }
 }
 
 // The rotated lateral term of Sigma0: A diag(0, 1/2, 1) A^T = a1 a1^T / 2 + a2 a2^T (a1, a2 the
@@ -344,25 +367,28 @@ Mat3<S> MotionEstimator<S>::lateral_axes(const Mat3<S>& A) const {
 }
 
 // W_i = (A Sigma0_i A^T + Sigma1_i)^-1 for every valid point [px^2/m^2], with
-// A Sigma0_i A^T = h0sq_i G + a_i a_i^T / 2, G = lateral_axes(A), a_i = A t0_i (stored in a[i]).
+// A Sigma0_i A^T = h0sq_i G + a_i a_i^T / 2, G = lateral_axes(A), a_i = A t0_i (stored in W.a).
 // A point whose covariance is not positive definite gets W = 0 and so can never be an inlier.
 // lw gets the factors of the same W in float for the inlier metric (metric4), zero past nvalid_
 // up to the next multiple of four.
 template <typename S>
-void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Mat3<S>* W, Vec3<S>* a, MetricWeights& lw) const {
-  lanes::V2<S> Am[3][3], Gm[3][3];  // two points per iteration (math/lanes.hpp)
+void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Weights& W, MetricWeights& lw) const {
+  typedef lanes::V2<S> V;
+  V Am[3][3], Gm[3][3];  // rows k and k + 1 per iteration, one per lane (math/lanes.hpp)
   splat3(A, Am);
   splat3(lateral_axes(A), Gm);
+  // k + 1 < kMaxLandmarks (k is even); for an odd count row k + 1 is the zero padding row of
+  // prepare(), whose W = 0 lands past nvalid_ (no reader) and whose factor is cleared below
   for (std::size_t k = 0; k < nvalid_; k += 2) {  // nvalid_ <= kMaxLandmarks
-    const std::size_t k1 = k + 1 < nvalid_ ? k + 1 : k;
-    lanes::V2<S> av[3], w[6], q[6];
-    point_weight_lanes(Am, Gm, lanes::V2<S>{h0sq_[k], h0sq_[k1]}, t0_[k], t0_[k1], cov1_[k], cov1_[k1], av, w, q);
-    store_weight_lane(av, w, 0, a[k], W[k]);
-    if (k1 != k) store_weight_lane(av, w, 1, a[k1], W[k1]);
-    // rows k and k + 1 (k + 1 < kMaxLandmarks: k is even); for an odd count, row k + 1 is padding
+    V t[3], c1[6], av[3], w[6], q[6];
+    for (int r = 0; r < 3; ++r) t[r] = load_pair(cov_.t0[r], k);
+    for (int j = 0; j < 6; ++j) c1[j] = load_pair(cov_.c1[j], k);
+    point_weight_lanes<S>(Am, Gm, load_pair(cov_.h0sq, k), t, c1, av, w, q);
+    for (int r = 0; r < 3; ++r) store_pair(W.a[r], k, av[r]);
+    for (int j = 0; j < 6; ++j) store_pair(W.w[j], k, w[j]);
     for (int j = 0; j < 6; ++j) lanes::store2f<S>(&lw.l[j][k], q[j]);
   }
-  for (std::size_t k = nvalid_ + (nvalid_ & 1u); k < metric_rows(nvalid_) && k < cap::kMaxLandmarks; ++k)
+  for (std::size_t k = nvalid_; k < metric_rows(nvalid_) && k < cap::kMaxLandmarks; ++k)
     for (int j = 0; j < 6; ++j) lw.l[j][k] = 0.0f;
 }
 
@@ -377,7 +403,7 @@ struct MotionEstimator<S>::System {
 };
 
 template <typename S>
-typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& m, const Mat3<S>* W,
+typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& m, const Weights& W,
                                                                    const std::uint32_t* idx, std::size_t n,
                                                                    const Vec3<S>& pivot) const {
   // The normal matrix is formed in double even in the float build: r_c couples to the rotation
@@ -400,7 +426,7 @@ typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& 
     const bool two = k + 1 < n;
     const std::uint32_t i0 = idx[k], i1 = two ? idx[k + 1] : i0;
     V w[6];
-    load_weight_lanes(W[i0], W[i1], w);
+    load_weight_lanes<S>(W, i0, i1, w);
     if (!two)  // an odd count: the second lane repeats the first point with W = +0 (cleared, not multiplied: 0 * Inf)
       for (int j = 0; j < 6; ++j) w[j] = lanes::select<S>(lanes::M2<S>{-1, 0}, w[j]);
     const V d0 = V{p0_[i0](0), p0_[i1](0)} - rc[0], d1 = V{p0_[i0](1), p0_[i1](1)} - rc[1];
@@ -432,11 +458,15 @@ typename MotionEstimator<S>::System MotionEstimator<S>::accumulate(const Model& 
 }
 
 template <typename S>
-S MotionEstimator<S>::cost_of(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n) const {
+S MotionEstimator<S>::cost_of(const Model& m, const Weights& W, const std::uint32_t* idx, std::size_t n) const {
   S cost = S(0);
-  for (std::size_t k = 0; k < n; ++k) {
-    const Vec3<S> e = p1_[idx[k]] - m.A * (p0_[idx[k]] - m.r_c);
-    cost += e.dot(W[idx[k]] * e);
+  for (std::size_t k = 0; k < n; ++k) {  // n <= kMaxLandmarks
+    const std::uint32_t i = idx[k];
+    const Vec3<S> e = p1_[i] - m.A * (p0_[i] - m.r_c);
+    const S w00 = W.w[0][i], w01 = W.w[1][i], w02 = W.w[2][i], w11 = W.w[3][i], w12 = W.w[4][i], w22 = W.w[5][i];
+    const Vec3<S> y(w00 * e(0) + w01 * e(1) + w02 * e(2), w01 * e(0) + w11 * e(1) + w12 * e(2),
+                    w02 * e(0) + w12 * e(1) + w22 * e(2));  // W e
+    cost += e.dot(y);
   }
   return cost;
 }
@@ -576,7 +606,7 @@ void apply_step(const Vec6<S>& d, const Mat3<S>& A, const Vec3<S>& pivot, Vec3<S
 // tol_sigma2 is the stop in units of sigma^2 (1e-4 = 1 % of a sigma; looser when a bundle
 // adjustment follows, which converges the last fraction of a sigma itself).
 template <typename S>
-bool MotionEstimator<S>::gauss_newton(Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n,
+bool MotionEstimator<S>::gauss_newton(Model& m, const Weights& W, const std::uint32_t* idx, std::size_t n,
                                       std::uint32_t iters, Mat6<double>* H_out, S tol_sigma2) {
   if (n < 3) return false;
   const Vec3<S> pivot = centroid_t1(idx, n);
@@ -622,7 +652,7 @@ bool MotionEstimator<S>::gauss_newton(Model& m, const Mat3<S>* W, const std::uin
 // W = 0, as in compute_weights). The last step is taken without a new linearisation, so its
 // descent is not checked (docs/results.md section 4).
 template <typename S>
-bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, MetricWeights& lw,
+bool MotionEstimator<S>::profile_gauss_newton(Model& m, Weights& W, MetricWeights& lw,
                                               bool weights_at_m, const std::uint32_t* idx, std::size_t n, std::uint32_t steps,
                                               Mat6<double>& H_out) {
   if (n < 3) return false;
@@ -662,19 +692,21 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, 
         p0[r] = V{p0_[i0](r), p0_[i1](r)};
         p1[r] = V{p1_[i0](r), p1_[i1](r)};
       }
-      const V h0 = V{h0sq_[i0], h0sq_[i1]};
+      const V h0 = V{cov_.h0sq[i0], cov_.h0sq[i1]};
       if (reform) {  // a = A t0, W = (h0sq G + a a^T / 2 + Sigma1)^-1 (point_weight)
-        V q[6];  // and the inlier metric's factor of the same W, for the next round's classification
-        point_weight_lanes(Am, Gm, h0, t0_[i0], t0_[i1], cov1_[i0], cov1_[i1], av, w, q);
-        store_weight_lane(av, w, 0, a[i0], W[i0]);
-        if (two) store_weight_lane(av, w, 1, a[i1], W[i1]);
+        V q[6], t[3], c1[6];  // and the inlier metric's factor of the same W, for the next round's classification
+        for (int r = 0; r < 3; ++r) t[r] = V{cov_.t0[r][i0], cov_.t0[r][i1]};
+        for (int j = 0; j < 6; ++j) c1[j] = V{cov_.c1[j][i0], cov_.c1[j][i1]};
+        point_weight_lanes<S>(Am, Gm, h0, t, c1, av, w, q);
+        store_weight_lane<S>(av, w, 0, W, i0);
+        if (two) store_weight_lane<S>(av, w, 1, W, i1);
         for (int j = 0; j < 6; ++j) {
           lw.l[j][i0] = static_cast<float>(q[j][0]);
           if (two) lw.l[j][i1] = static_cast<float>(q[j][1]);
         }
       } else {
-        for (int r = 0; r < 3; ++r) av[r] = V{a[i0](r), a[i1](r)};
-        load_weight_lanes(W[i0], W[i1], w);
+        for (int r = 0; r < 3; ++r) av[r] = V{W.a[r][i0], W.a[r][i1]};
+        load_weight_lanes<S>(W, i0, i1, w);
       }
       if (!two)  // an odd count: the second lane repeats the first point with W = +0 (cleared, not multiplied: 0 * Inf)
         for (int j = 0; j < 6; ++j) w[j] = lanes::select<S>(lanes::M2<S>{-1, 0}, w[j]);
@@ -921,9 +953,10 @@ bool triad_motion(const Vec3<S>& a0, const Vec3<S>& b0, const Vec3<S>& c0, const
   auto frame = [](const Vec3<S>& a, const Vec3<S>& b, const Vec3<S>& c, Mat3<S>& T) {
     const Vec3<S> u = b - a, v = c - a;
     const Vec3<S> n = u.cross(v);
-    const S nu = u.norm(), nn = n.norm();
-    if (!(nu > S(0)) || !(nn > S(1e-6) * nu * v.norm())) return false;
-    const Vec3<S> e1 = u / nu, e3 = n / nn;
+    // |n| > 1e-6 |u| |v| (not collinear), in squares: two square roots, no division per entry
+    const S uu = u.squaredNorm(), nn = n.squaredNorm();
+    if (!(uu > S(0)) || !(nn > S(1e-12) * uu * v.squaredNorm())) return false;
+    const Vec3<S> e1 = u * (S(1) / std::sqrt(uu)), e3 = n * (S(1) / std::sqrt(nn));
     T.col(0) = e1;
     T.col(1) = e3.cross(e1);
     T.col(2) = e3;
@@ -956,10 +989,10 @@ bool MotionEstimator<S>::rigid_sample(const std::uint32_t* sample, std::size_t n
       typedef lanes::V2<S> V;
       const V pa[3] = {V{p0_[a](0), p1_[a](0)}, V{p0_[a](1), p1_[a](1)}, V{p0_[a](2), p1_[a](2)}};
       const V pb[3] = {V{p0_[b](0), p1_[b](0)}, V{p0_[b](1), p1_[b](1)}, V{p0_[b](2), p1_[b](2)}};
-      const V ta[3] = {V{t0_[a](0), t1_[a](0)}, V{t0_[a](1), t1_[a](1)}, V{t0_[a](2), t1_[a](2)}};
-      const V tb[3] = {V{t0_[b](0), t1_[b](0)}, V{t0_[b](1), t1_[b](1)}, V{t0_[b](2), t1_[b](2)}};
-      const Distance2Moments<V> m = distance2_moments_of<S, V>(pa, pb, ta, tb, V{h0sq_[a], h1sq_[a]},
-                                                               V{h0sq_[b], h1sq_[b]}, lanes::splat(sigma2));
+      const V ta[3] = {V{cov_.t0[0][a], t1_[a](0)}, V{cov_.t0[1][a], t1_[a](1)}, V{cov_.t0[2][a], t1_[a](2)}};
+      const V tb[3] = {V{cov_.t0[0][b], t1_[b](0)}, V{cov_.t0[1][b], t1_[b](1)}, V{cov_.t0[2][b], t1_[b](2)}};
+      const Distance2Moments<V> m = distance2_moments_of<S, V>(pa, pb, ta, tb, V{cov_.h0sq[a], h1sq_[a]},
+                                                               V{cov_.h0sq[b], h1sq_[b]}, lanes::splat(sigma2));
       if (!distances_agree(m.d2[0], m.var[0], m.d2[1], m.var[1], k)) return false;
     }
   }
@@ -984,15 +1017,18 @@ bool MotionEstimator<S>::hypothesis_fast(const std::uint32_t* sample, std::size_
   if (!triad_motion(p0_[sample[0]], p0_[sample[1]], p0_[sample[2]], p1_[sample[0]], p1_[sample[1]],
                     p1_[sample[2]], R, t))
     return false;
-  Model tri;  // (A is the triad's own rotation: no round trip through the MRP)
+  Model tri;  // (A is the triad's own rotation: no round trip through the MRP; its MRP only if used)
   tri.A = R;
-  tri.sigma = mrp_short(mrp_from_dcm(R));
+  tri.sigma.setZero();
   tri.r_c = -R.transpose() * t;
   // the sample's cost under the prior: its rows' d^2 from the prior's score (float metric)
   S cost_prior = S(0);
   for (std::size_t k = 0; k < n; ++k) cost_prior += static_cast<S>(d2_prior_[sample[k]]);  // n <= kMaxSampleSize
   const bool from_prior = !(cost_of(tri, w_prior_, sample, n) < cost_prior);
-  if (!from_prior) start = tri;
+  if (!from_prior) {
+    start = tri;
+    start.sigma = mrp_short(mrp_from_dcm(R));
+  }
   const Vec3<S> pivot = centroid_t1(sample, n);
   const System sys = accumulate(start, w_prior_, sample, n, pivot);
   Vec6<S> d;
@@ -1144,7 +1180,7 @@ S MotionEstimator<S>::score_impl(const Model& m, S bail_out, std::uint32_t& inli
 // pair and cost 6.7 M instructions per pair instead of 3.2 M (identical results with zero motion
 // as the prior; docs/results.md section 4). Kept in S so that paper-4M's figures stand as measured.
 template <typename S>
-S MotionEstimator<S>::score_double(const Model& m, const Mat3<S>* W, S bail_out, std::uint32_t& inliers,
+S MotionEstimator<S>::score_double(const Model& m, const Weights& W, S bail_out, std::uint32_t& inliers,
                                    std::uint32_t* list) const {
   const S thr2 = cfg_.inlier_threshold_px * cfg_.inlier_threshold_px;
   S sum = S(0);
@@ -1156,7 +1192,9 @@ S MotionEstimator<S>::score_double(const Model& m, const Mat3<S>* W, S bail_out,
   for (std::size_t k = 0; k < nvalid_; k += 2) {  // nvalid_ <= kMaxLandmarks
     const bool two = k + 1 < nvalid_;
     const std::size_t k1 = two ? k + 1 : k;
-    const lanes::V2<S> d2 = residual2_lanes(Am, Arc, p0_[k], p0_[k1], p1_[k], p1_[k1], W[k], W[k1]);
+    lanes::V2<S> w[6];
+    load_weight_lanes<S>(W, k, k1, w);
+    const lanes::V2<S> d2 = residual2_lanes(Am, Arc, p0_[k], p0_[k1], p1_[k], p1_[k1], w);
     for (int ln = 0; ln < 2; ++ln) {
       if (ln == 1 && !two) break;  // an odd count: the second lane repeats the first point
       if (d2[ln] < thr2) {
@@ -1232,11 +1270,12 @@ typename MotionEstimator<S>::ReportSums MotionEstimator<S>::report_sums(const Mo
       res2 += x * x;
     }
     L += lanes::select<S>(keep, res2);
-    r2 += lanes::select<S>(keep, residual2_lanes(Am, Arc, p0_[i0], p0_[i1], p1_[i0], p1_[i1], w_exact_[i0],
-                                                 w_exact_[i1]));
+    V w[6];
+    load_weight_lanes<S>(w_exact_, i0, i1, w);
+    r2 += lanes::select<S>(keep, residual2_lanes(Am, Arc, p0_[i0], p0_[i1], p1_[i0], p1_[i1], w));
     for (int r = 0; r < 3; ++r) c1[r] += lanes::select<S>(keep, p1[r]);
     for (int j = 0; j < 6; ++j)
-      cc[j] += lanes::select<S>(keep, V{cov1_[i0](kSymRow[j], kSymCol[j]), cov1_[i1](kSymRow[j], kSymCol[j])});
+      cc[j] += lanes::select<S>(keep, V{cov_.c1[j][i0], cov_.c1[j][i1]});
   }
   ReportSums rs;
   rs.L = L[0] + L[1];
@@ -1280,7 +1319,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   if (prior_r_c) pr = *prior_r_c;
   platform::StageTimer t_ransac(profile_, platform::Stage::kRansac);
   const Model prior = make_model(ps, pr);
-  compute_weights(prior.A, w_prior_, a_prior_, lw_prior_);
+  compute_weights(prior.A, w_prior_, lw_prior_);
 
   // Step 3 of section 3: bounded RANSAC with an adaptive stop. The prior is a hypothesis too: a
   // good one (the last increment of a constant-rate tumble) already sets the adaptive bound.
@@ -1398,15 +1437,13 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
     if (profile && round > 0) {
       weights_at_m = false;
     } else if (round == 0 && close(m.A, prior.A)) {
-      for (std::size_t k = 0; k < nvalid_; ++k) {
-        w_exact_[k] = w_prior_[k];
-        a_exact_[k] = a_prior_[k];
-      }
+      for (int j = 0; j < 6; ++j) std::memcpy(w_exact_.w[j], w_prior_.w[j], nvalid_ * sizeof(S));
+      for (int r = 0; r < 3; ++r) std::memcpy(w_exact_.a[r], w_prior_.a[r], nvalid_ * sizeof(S));
       for (int j = 0; j < 6; ++j)  // and the metric's factors, padding included (metric_rows <= kMaxLandmarks)
         std::memcpy(lw_exact_.l[j], lw_prior_.l[j], metric_rows(nvalid_) * sizeof(float));
       weights_at_m = true;
     } else if (round == 0 || !close(m.A, A_weights)) {
-      compute_weights(m.A, w_exact_, a_exact_, lw_exact_);
+      compute_weights(m.A, w_exact_, lw_exact_);
       A_weights = m.A;
       weights_at_m = true;
     }
@@ -1427,7 +1464,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       // two: a Gauss-Newton step from within a fraction of a sigma).
       const std::uint32_t steps = round == 0 || cfg_.refine_iterations < 2 ? cfg_.refine_iterations
                                                                             : cfg_.refine_iterations - 1;
-      okr = profile_gauss_newton(m, w_exact_, a_exact_, lw_exact_, weights_at_m, cur, ninl, steps, H);
+      okr = profile_gauss_newton(m, w_exact_, lw_exact_, weights_at_m, cur, ninl, steps, H);
       have_h = okr;
     } else {
       okr = gauss_newton(m, w_exact_, cur, ninl, cfg_.refine_iterations, &H, bundle ? S(1e-2) : S(1e-4));
@@ -1452,7 +1489,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       // full bundle_iterations too: one linearisation from there cost accuracy at 20-80 m.)
       if (!bundle_adjust(m, final_idx, ninl, cfg_.bundle_iterations, H)) return fail(Status::kDegenerate);
       if (!close(m.A, A_weights)) {  // the weights move with the rotation only (see round 0)
-        compute_weights(m.A, w_exact_, a_exact_, lw_exact_);
+        compute_weights(m.A, w_exact_, lw_exact_);
         A_weights = m.A;
       }
       std::uint32_t* other = (final_idx == sel_) ? sel2_ : sel_;

@@ -148,6 +148,21 @@ class MotionEstimator {
   struct MetricWeights {
     alignas(16) float l[6][cap::kMaxLandmarks];
   };
+  /// A weight set in structure-of-arrays layout, so that two adjacent rows are one two-lane load
+  /// (math/lanes.hpp): the six distinct entries of each row's W = (A Sigma0 A^T + Sigma1)^-1
+  /// (00 01 02 11 12 22) [px^2/m^2] and a = A t0 [m/px] at the rotation A it was formed at.
+  struct Weights {
+    alignas(16) S w[6][cap::kMaxLandmarks];
+    alignas(16) S a[3][cap::kMaxLandmarks];
+  };
+  /// The rows' covariances (unit pixel noise) in the same layout, filled by prepare(): Sigma0 in
+  /// factored form, h0sq diag(0, 1/2, 1) + t0 t0^T / 2 (stereo_covariance.hpp), and Sigma1's six
+  /// distinct entries (00 01 02 11 12 22) [m^2/px^2]. The row past an odd count is zero.
+  struct RowCovariances {
+    alignas(16) S t0[3][cap::kMaxLandmarks];
+    alignas(16) S h0sq[cap::kMaxLandmarks];
+    alignas(16) S c1[6][cap::kMaxLandmarks];
+  };
   /// The points in the same layout (p0, p1 [m], float): the metric's copy, filled by prepare().
   struct MetricPoints {
     alignas(16) float p0[3][cap::kMaxLandmarks];
@@ -155,15 +170,15 @@ class MotionEstimator {
   };
   void prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, const Vec2<S>* uvL_t1, const Vec2<S>* uvR_t1,
                std::size_t count);
-  void compute_weights(const Mat3<S>& A, Mat3<S>* W, Vec3<S>* a, MetricWeights& lw) const;
+  void compute_weights(const Mat3<S>& A, Weights& W, MetricWeights& lw) const;
   Mat3<S> lateral_axes(const Mat3<S>& A) const;
-  System accumulate(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n,
+  System accumulate(const Model& m, const Weights& W, const std::uint32_t* idx, std::size_t n,
                     const Vec3<S>& pivot) const;
   Vec3<S> centroid_t1(const std::uint32_t* idx, std::size_t n) const;
-  S cost_of(const Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n) const;
-  bool gauss_newton(Model& m, const Mat3<S>* W, const std::uint32_t* idx, std::size_t n, std::uint32_t iters,
+  S cost_of(const Model& m, const Weights& W, const std::uint32_t* idx, std::size_t n) const;
+  bool gauss_newton(Model& m, const Weights& W, const std::uint32_t* idx, std::size_t n, std::uint32_t iters,
                     Mat6<double>* H_out, S tol_sigma2 = S(1e-4));
-  bool profile_gauss_newton(Model& m, Mat3<S>* W, Vec3<S>* a, MetricWeights& lw, bool weights_at_m,
+  bool profile_gauss_newton(Model& m, Weights& W, MetricWeights& lw, bool weights_at_m,
                             const std::uint32_t* idx, std::size_t n, std::uint32_t steps, Mat6<double>& H_out);
   bool bundle_adjust(Model& m, const std::uint32_t* idx, std::size_t n, std::uint32_t max_linearisations,
                      Mat6<double>& H_out);
@@ -181,7 +196,7 @@ class MotionEstimator {
                float* keep = nullptr) const;
   S score_prior(const Model& prior, std::uint32_t& inliers);
   std::size_t inlier_list(const Model& m, const MetricWeights& lw, std::uint32_t* idx) const;
-  S score_double(const Model& m, const Mat3<S>* W, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const;
+  S score_double(const Model& m, const Weights& W, S bail_out, std::uint32_t& inliers, std::uint32_t* list) const;
   static Model make_model(const Vec3<S>& sigma, const Vec3<S>& r_c);
   struct ReportSums {
     S L, r2;       //!< eq 13 sum [-]; weighted residual sum [px^2]
@@ -213,16 +228,11 @@ class MotionEstimator {
   Mat3<S> ba_atm_[cap::kMaxLandmarks];  //!< A^T D1^T D1: the landmark-motion coupling (Schur)
   Vec3<S> ba_gp_[cap::kMaxLandmarks];
   Vec3<S> ba_q_[cap::kMaxLandmarks];    //!< A (P - r_c) at the linearisation point
-  // Covariance of the t points in factored form (stereo_covariance.hpp): Sigma0 = h0sq diag(0, 1/2, 1) + t0 t0^T / 2.
-  Vec3<S> t0_[cap::kMaxLandmarks];
-  S h0sq_[cap::kMaxLandmarks];
-  Vec3<S> t1_[cap::kMaxLandmarks];  //!< the same factors of the t + 1 points (rigidity pre-test)
+  RowCovariances cov_;  //!< Sigma0's factors and Sigma1 of every valid row
+  Vec3<S> t1_[cap::kMaxLandmarks];  //!< Sigma1's factors (rigidity pre-test)
   S h1sq_[cap::kMaxLandmarks];
-  Mat3<S> cov1_[cap::kMaxLandmarks];
-  Vec3<S> a_prior_[cap::kMaxLandmarks];  //!< A t0 at the prior rotation (weights w_prior_)
-  Vec3<S> a_exact_[cap::kMaxLandmarks];  //!< A t0 at the rotation of w_exact_
-  Mat3<S> w_prior_[cap::kMaxLandmarks];
-  Mat3<S> w_exact_[cap::kMaxLandmarks];
+  Weights w_prior_;  //!< at the prior rotation
+  Weights w_exact_;  //!< at the rotation of the current refinement round
   MetricWeights lw_prior_;  //!< w_prior_'s factors (the inlier metric of score())
   MetricWeights lw_exact_;  //!< w_exact_'s factors (inlier_list())
   MetricPoints mp_;
