@@ -32,10 +32,14 @@ inline lanes::M2<S> triangulate_lanes(const StereoCamera<S>& cam, lanes::V2<S> u
   const V cx = lanes::splat(cam.cx_px), cy = lanes::splat(cam.cy_px);
   const V du = uL - cx, dv = vL - cy, dr = uR - cx;
   const V p = uL - uR;  // transverse parallax, eq 8
-  lanes::M2<S> ok = lanes::finite<S>(uL) & lanes::finite<S>(vL) & lanes::finite<S>(uR) & lanes::finite<S>(vR);
+  // u_L, v_L and u_R are finite when their offsets are within the range (a comparison with NaN is
+  // false, an infinite offset is out of range); v_R is read nowhere else. The disparity's lower
+  // bound is positive, so p >= kMinDisparityPx also says p > 0.
+  static_assert(range::kMinDisparityPx > 0.0, "the disparity test implies p > 0");
+  lanes::M2<S> ok = lanes::finite<S>(vR);
   ok &= (lanes::M2<S>)(du <= lim) & (lanes::M2<S>)(du >= nlim) & (lanes::M2<S>)(dv <= lim) &
         (lanes::M2<S>)(dv >= nlim) & (lanes::M2<S>)(dr <= lim) & (lanes::M2<S>)(dr >= nlim);
-  ok &= (lanes::M2<S>)(p > lanes::splat(S(0))) & (lanes::M2<S>)(p >= lanes::splat(S(range::kMinDisparityPx))) &
+  ok &= (lanes::M2<S>)(p >= lanes::splat(S(range::kMinDisparityPx))) &
         (lanes::M2<S>)(p <= lanes::splat(S(range::kMaxDisparityPx)));
   const V h = lanes::splat(cam.baseline_m) / p;  // H = B / p, eq 8
   const V f = lanes::splat(cam.focal_px);

@@ -49,11 +49,12 @@ inline V2<S> select(M2<S> mask, V2<S> a) {
   return (V2<S>)((M2<S>)a & mask);
 }
 
-/// Lanes holding a finite value (false for NaN and +-Inf).
+/// Lanes holding a finite value (false for NaN and +-Inf): x - x is exactly +0 for a finite x and
+/// NaN for NaN or +-Inf (IEEE 754; the flight builds do not use -ffinite-math-only, which would let
+/// the compiler fold it).
 template <typename S>
 inline M2<S> finite(V2<S> x) {
-  const V2<S> big = splat(std::numeric_limits<S>::max());
-  return (M2<S>)(x <= big) & (M2<S>)(x >= -big);
+  return (M2<S>)((x - x) == splat(S(0)));
 }
 
 /// Lanes where a > b (false when either is NaN).
@@ -202,9 +203,11 @@ inline M2<S> inverse_factor_spd3(const V2<S> (&m)[6], V2<S> (&w)[6], V2<S> (&q)[
   q[3] = q20;
   q[4] = q21;
   q[5] = q22;
+  // one finiteness test of the sum of every input and output entry: a NaN or an infinity in any
+  // of them makes the sum NaN or infinite (a sum of finite entries that overflowed is refused too)
   M ok = greater<S>(m[0], zero) & greater<S>(t11, zero) & greater<S>(t22, zero) &
-         finite<S>(m[0] + m[1] + m[2] + m[3] + m[4] + m[5]) &
-         finite<S>(w[0] + w[1] + w[2] + w[3] + w[4] + w[5]) & finite<S>(q10 + q20 + q21);
+         finite<S>(((m[0] + m[1]) + (m[2] + m[3]) + (m[4] + m[5])) + ((w[0] + w[1]) + (w[2] + w[3]) + (w[4] + w[5])) +
+                   (q10 + q20 + q21));
   if (!all<S>(ok)) {
     const V nan = splat(std::numeric_limits<S>::quiet_NaN());
     for (int j = 0; j < 6; ++j) {
