@@ -143,10 +143,11 @@ template <typename S>
   typedef lanes::V2<S> V;
   for (int r = 0; r < 3; ++r) av[r] = Am[r][0] * t[0] + Am[r][1] * t[1] + Am[r][2] * t[2];
   const V half = lanes::splat(S(0.5));
+  const V ha[3] = {half * av[0], half * av[1], half * av[2]};
   V m[6];
   for (int j = 0; j < 6; ++j) {
     const int r = kSymRow[j], c = kSymCol[j];
-    m[j] = h0 * Gm[r][c] + (half * av[r]) * av[c] + c1[j];
+    m[j] = h0 * Gm[r][c] + ha[r] * av[c] + c1[j];
   }
   return lanes::inverse_factor_spd3<S>(m, w, q);
 }
@@ -701,8 +702,10 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Weights& W, MetricWeight
         store_weight_lane<S>(av, w, 0, W, i0);
         if (two) store_weight_lane<S>(av, w, 1, W, i1);
         for (int j = 0; j < 6; ++j) {
-          lw.l[j][i0] = static_cast<float>(q[j][0]);
-          if (two) lw.l[j][i1] = static_cast<float>(q[j][1]);
+          float qf[2];
+          lanes::store2f<S>(qf, q[j]);  // both lanes in one conversion
+          lw.l[j][i0] = qf[0];
+          if (two) lw.l[j][i1] = qf[1];
         }
       } else {
         for (int r = 0; r < 3; ++r) av[r] = V{W.a[r][i0], W.a[r][i1]};
@@ -720,9 +723,9 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Weights& W, MetricWeight
       y[1] = w[1] * e[0] + w[3] * e[1] + w[4] * e[2];
       y[2] = w[2] * e[0] + w[4] * e[1] + w[5] * e[2];
       // A Sigma0 A^T y = h0sq G y + a (a . y) / 2
-      const V ay = av[0] * y[0] + av[1] * y[1] + av[2] * y[2];
-      for (int r = 0; r < 3; ++r)
-        s0y[r] = h0 * (Gm[r][0] * y[0] + Gm[r][1] * y[1] + Gm[r][2] * y[2]) + half * av[r] * ay;
+      // (a . y / 2: the halving is exact, so this is bit for bit (a / 2) (a . y))
+      const V hay = half * (av[0] * y[0] + av[1] * y[1] + av[2] * y[2]);
+      for (int r = 0; r < 3; ++r) s0y[r] = h0 * (Gm[r][0] * y[0] + Gm[r][1] * y[1] + Gm[r][2] * y[2]) + av[r] * hay;
       // The gradient's lever is at the fused landmark, A (P* - r_c) - pivot with P* = p0 + Sigma0 A^T y
       // the two frames' best estimate of the landmark given the motion (so q + S0 y - pivot). The
       // step's normal matrix keeps the lever of p0: with the fused lever in the step too, the steps
