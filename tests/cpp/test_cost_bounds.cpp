@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <vector>
 
 #include "stereonav/estimation/motion_estimator.hpp"
 #include "support/synthetic_pairs.hpp"
@@ -108,6 +109,59 @@ TEST(CostBounds, PointBudgetUsesTheSpreadSubsetOfValidRows) {
     }
   }
   EXPECT_EQ(st, Status::kOk);
+}
+
+TEST(CostBounds, RowsTriangulatedInPairsKeepTheVisitOrderAtEveryBudget) {
+  // prepare() triangulates two rows per step (one per lane). A row whose pair partner fails (bad
+  // at t or at t + 1), a budget with room for one row only and a phase's last row must leave the
+  // same valid rows in the same order as one row at a time: the same bits as an unbudgeted
+  // estimate on exactly those rows.
+  auto d = std::make_unique<bench::PairData>();
+  Prng rng(11);
+  bench::make_pair(rng, 20.0, 150, 0.75, *d);
+  ASSERT_EQ(d->n, 200u);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::vector<bool> bad(d->n, false);
+  for (std::size_t k = 0; k < d->n; k += 7) {  // frame t fails
+    d->l0[k](1) = nan;
+    bad[k] = true;
+  }
+  for (std::size_t k = 3; k < d->n; k += 11) {  // frame t + 1 fails (zero disparity)
+    d->r1[k](0) = d->l1[k](0);
+    bad[k] = true;
+  }
+  for (std::uint32_t budget = 50; budget <= 120; ++budget) {  // every parity and end case
+    EstimatorConfig<double> c;
+    c.max_points = budget;
+    auto est = std::make_unique<MotionEstimator<double>>();
+    ASSERT_EQ(est->configure(kCam, c), Status::kOk);
+    auto res = std::make_unique<EstimateResult<double>>();
+    const Status st = est->estimate(d->l0, d->r0, d->l1, d->r1, d->n, *res);
+    ASSERT_EQ(res->num_valid, budget);
+    const std::size_t stride = (d->n + budget - 1) / budget;
+    auto sub = std::make_unique<bench::PairData>();
+    std::size_t m = 0;
+    for (std::size_t j = 0; j < stride && m < budget; ++j)
+      for (std::size_t i = j; i < d->n && m < budget; i += stride) {
+        if (bad[i]) continue;
+        sub->l0[m] = d->l0[i];
+        sub->r0[m] = d->r0[i];
+        sub->l1[m] = d->l1[i];
+        sub->r1[m] = d->r1[i];
+        ++m;
+      }
+    ASSERT_EQ(m, budget);
+    auto ref = std::make_unique<MotionEstimator<double>>();
+    ASSERT_EQ(ref->configure(kCam, EstimatorConfig<double>()), Status::kOk);
+    auto rr = std::make_unique<EstimateResult<double>>();
+    EXPECT_EQ(ref->estimate(sub->l0, sub->r0, sub->l1, sub->r1, m, *rr), st) << budget;
+    EXPECT_EQ(st, Status::kOk) << budget;
+    EXPECT_EQ(rr->sigma, res->sigma) << budget;
+    EXPECT_EQ(rr->r_c, res->r_c) << budget;
+    EXPECT_EQ(rr->covariance, res->covariance) << budget;
+    EXPECT_EQ(rr->num_inliers, res->num_inliers) << budget;
+    EXPECT_EQ(rr->rms_residual_px, res->rms_residual_px) << budget;
+  }
 }
 
 TEST(CostBounds, DefaultsLeaveEstimatesBitForBit) {

@@ -315,36 +315,98 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
   const std::size_t budget = cfg_.max_points;
   const std::size_t stride = count > budget ? (count + budget - 1) / budget : 1;
   const bool keep_pixels = cfg_.method == EstimatorMethod::kFast && cfg_.refinement == Refinement::kBundle;
+  typedef lanes::V2<S> V;
+  // Two rows a, b per step, one per lane (geometry/triangulation_lanes.hpp): frame t in f0, t + 1
+  // in f1; the camera was validated by configure(). Sigma1's six entries as
+  // covariance_from_factors forms them, both lanes at once.
+  struct Rows {
+    TriangulatedLanes<S> f0, f1;
+    V c1[6];
+  };
+  auto triangulate_rows = [&](std::size_t a, std::size_t b, Rows& t) {
+    const lanes::M2<S> ok0 = triangulate_lanes(cam_, V{uvL_t[a](0), uvL_t[b](0)}, V{uvL_t[a](1), uvL_t[b](1)},
+                                               V{uvR_t[a](0), uvR_t[b](0)}, V{uvR_t[a](1), uvR_t[b](1)}, t.f0);
+    const lanes::M2<S> ok1 = triangulate_lanes(cam_, V{uvL_t1[a](0), uvL_t1[b](0)}, V{uvL_t1[a](1), uvL_t1[b](1)},
+                                               V{uvR_t1[a](0), uvR_t1[b](0)}, V{uvR_t1[a](1), uvR_t1[b](1)}, t.f1);
+    const V half = lanes::splat(S(0.5)), *u = t.f1.t;
+    t.c1[0] = half * u[0] * u[0];
+    t.c1[1] = half * u[0] * u[1];
+    t.c1[2] = half * u[0] * u[2];
+    t.c1[3] = half * (u[1] * u[1] + t.f1.hsq);
+    t.c1[4] = half * u[1] * u[2];
+    t.c1[5] = half * u[2] * u[2] + t.f1.hsq;
+    return ok0 & ok1;
+  };
+  // Row i from lane ln, at nvalid_ (the structure-of-arrays columns element by element)
+  auto store_lane = [&](const Rows& t, int ln, std::size_t i) {
+    const std::size_t n = nvalid_;
+    for (int r = 0; r < 3; ++r) {
+      p0_[n](r) = t.f0.r[r][ln];
+      p1_[n](r) = t.f1.r[r][ln];
+      mp_.p0[r][n] = static_cast<float>(t.f0.r[r][ln]);  // the inlier metric's float copy
+      mp_.p1[r][n] = static_cast<float>(t.f1.r[r][ln]);
+      cov_.t0[r][n] = t.f0.t[r][ln];
+      t1_[n](r) = t.f1.t[r][ln];
+    }
+    cov_.h0sq[n] = t.f0.hsq[ln];
+    h1sq_[n] = t.f1.hsq[ln];
+    for (int e = 0; e < 6; ++e) cov_.c1[e][n] = t.c1[e][ln];
+    valid_idx_[n] = static_cast<std::uint32_t>(i);
+  };
+  // Rows a, b at nvalid_, nvalid_ + 1 (two adjacent rows of each column per store)
+  auto store_pair_rows = [&](const Rows& t, std::size_t a, std::size_t b) {
+    const std::size_t n = nvalid_;
+    for (int r = 0; r < 3; ++r) {
+      p0_[n](r) = t.f0.r[r][0];
+      p0_[n + 1](r) = t.f0.r[r][1];
+      p1_[n](r) = t.f1.r[r][0];
+      p1_[n + 1](r) = t.f1.r[r][1];
+      lanes::store2f<S>(&mp_.p0[r][n], t.f0.r[r]);
+      lanes::store2f<S>(&mp_.p1[r][n], t.f1.r[r]);
+      store_pair(cov_.t0[r], n, t.f0.t[r]);
+      t1_[n](r) = t.f1.t[r][0];
+      t1_[n + 1](r) = t.f1.t[r][1];
+    }
+    store_pair(cov_.h0sq, n, t.f0.hsq);
+    store_pair(h1sq_, n, t.f1.hsq);
+    for (int e = 0; e < 6; ++e) store_pair(cov_.c1[e], n, t.c1[e]);
+    valid_idx_[n] = static_cast<std::uint32_t>(a);
+    valid_idx_[n + 1] = static_cast<std::uint32_t>(b);
+  };
+  // The rows visited in order, two at a time (a and the next row of its phase, b); a valid row
+  // takes the next place, as one at a time would give it.
+  auto finish_row = [&](std::size_t i) {  // the per-method extras of the row just stored at nvalid_
+    if (cfg_.method == EstimatorMethod::kPaper) m1_[nvalid_] = unit_vector(p1_[nvalid_]);  // eq 10 (the DE cost only)
+    if (keep_pixels) {  // the bundle adjustment's measurements (its only reader)
+      z0_[nvalid_] = Vec3<S>(uvL_t[i](0), uvL_t[i](1), uvR_t[i](0));
+      z1_[nvalid_] = Vec3<S>(uvL_t1[i](0), uvL_t1[i](1), uvR_t1[i](0));
+    }
+    ++nvalid_;
+  };
   for (std::size_t j = 0; j < stride && nvalid_ < budget; ++j) {  // stride <= kMaxLandmarks
-    for (std::size_t i = j; i < count && nvalid_ < budget; i += stride) {  // count <= kMaxLandmarks
-      // frame t in lane 0, t + 1 in lane 1 (geometry/triangulation_lanes.hpp); the camera was
-      // validated by configure()
-      typedef lanes::V2<S> V;
-      TriangulatedLanes<S> tr;
-      const lanes::M2<S> valid = triangulate_lanes(cam_, V{uvL_t[i](0), uvL_t1[i](0)}, V{uvL_t[i](1), uvL_t1[i](1)},
-                                                   V{uvR_t[i](0), uvR_t1[i](0)}, V{uvR_t[i](1), uvR_t1[i](1)}, tr);
-      if (!(valid[0] && valid[1])) continue;
-      p0_[nvalid_] = Vec3<S>(tr.r[0][0], tr.r[1][0], tr.r[2][0]);
-      p1_[nvalid_] = Vec3<S>(tr.r[0][1], tr.r[1][1], tr.r[2][1]);
-      for (int r = 0; r < 3; ++r) {  // the inlier metric's float copy (score(), inlier_list())
-        float f[2];
-        lanes::store2f<S>(f, tr.r[r]);  // both frames in one conversion
-        mp_.p0[r][nvalid_] = f[0];
-        mp_.p1[r][nvalid_] = f[1];
+    // (a advances by at least stride per step: count / stride steps at most, count <= kMaxLandmarks)
+    for (std::size_t a = j; a < count && nvalid_ < budget;) {
+      const std::size_t b = a + stride;
+      // row a alone (lane 1 repeats it) at the end of the phase, or when the budget has room for
+      // one row only (then b is visited next)
+      const bool two = b < count && nvalid_ + 2 <= budget;
+      Rows t;
+      const lanes::M2<S> ok = triangulate_rows(a, two ? b : a, t);
+      if (two && ok[0] && ok[1]) {
+        store_pair_rows(t, a, b);
+        finish_row(a);
+        finish_row(b);
+      } else {
+        if (ok[0]) {
+          store_lane(t, 0, a);
+          finish_row(a);
+        }
+        if (two && ok[1] && nvalid_ < budget) {
+          store_lane(t, 1, b);
+          finish_row(b);
+        }
       }
-      if (cfg_.method == EstimatorMethod::kPaper) m1_[nvalid_] = unit_vector(p1_[nvalid_]);  // eq 10 (the DE cost only)
-      for (int r = 0; r < 3; ++r) cov_.t0[r][nvalid_] = tr.t[r][0];
-      t1_[nvalid_] = Vec3<S>(tr.t[0][1], tr.t[1][1], tr.t[2][1]);
-      cov_.h0sq[nvalid_] = tr.hsq[0];
-      h1sq_[nvalid_] = tr.hsq[1];
-      const Mat3<S> c1 = covariance_from_factors(t1_[nvalid_], h1sq_[nvalid_]);
-      for (int e = 0; e < 6; ++e) cov_.c1[e][nvalid_] = c1(kSymRow[e], kSymCol[e]);
-      if (keep_pixels) {  // the bundle adjustment's measurements (its only reader)
-        z0_[nvalid_] = Vec3<S>(uvL_t[i](0), uvL_t[i](1), uvR_t[i](0));
-        z1_[nvalid_] = Vec3<S>(uvL_t1[i](0), uvL_t1[i](1), uvR_t1[i](0));
-      }
-      valid_idx_[nvalid_] = static_cast<std::uint32_t>(i);
-      ++nvalid_;
+      a = two ? b + stride : b;
     }
   }
   // The metric reads four rows at a time: the rows up to the next multiple of four are zero (its
