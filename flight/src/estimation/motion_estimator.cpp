@@ -732,7 +732,8 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Weights& W, MetricWeight
     Vec3<S> gt = Vec3<S>::Zero(), gu = Vec3<S>::Zero();
     S cost = S(0);
   };
-  auto point_pass = [&](auto with_f, const Model& at, bool reform) {
+  auto point_pass = [&](auto with_f, const Model& at, auto reform_c) {
+    constexpr bool reform = decltype(reform_c)::value;  // (a compile-time choice: no branch per point)
     // Two points per iteration, one per lane (math/lanes.hpp); all sums are local (not
     // references: W and a are written in the loop).
     typedef lanes::V2<S> V;
@@ -756,7 +757,7 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Weights& W, MetricWeight
         p1[r] = V{p1_[i0](r), p1_[i1](r)};
       }
       const V h0 = V{cov_.h0sq[i0], cov_.h0sq[i1]};
-      if (reform) {  // a = A t0, W = (h0sq G + a a^T / 2 + Sigma1)^-1 (point_weight)
+      if constexpr (reform) {  // a = A t0, W = (h0sq G + a a^T / 2 + Sigma1)^-1 (point_weight)
         V q[6], t[3], c1[6];  // and the inlier metric's factor of the same W, for the next round's classification
         for (int r = 0; r < 3; ++r) t[r] = V{cov_.t0[r][i0], cov_.t0[r][i1]};
         for (int j = 0; j < 6; ++j) c1[j] = V{cov_.c1[j][i0], cov_.c1[j][i1]};
@@ -819,13 +820,20 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Weights& W, MetricWeight
   };
   // The reported normal matrix of a linearisation at `at` whose pass skipped it (the same
   // operations on the same weights: bit for bit, unless the weights are re-formed here).
-  auto fused_normal = [&](const Model& at, bool reform) { return point_pass(std::true_type{}, at, reform).f.matrix(); };
+  auto fused_normal = [&](const Model& at, bool reform) {
+    return reform ? point_pass(std::true_type{}, at, std::true_type{}).f.matrix()
+                  : point_pass(std::true_type{}, at, std::false_type{}).f.matrix();
+  };
   S cost_prev = S(3.0e38);
   Model prev = m;
   for (std::uint32_t it = 0; it < lins; ++it) {  // one linearisation per step (steps <= kMaxRefineIterations)
     const bool fresh = it == 0 && weights_at_m;  // the caller's W and a are at m: no re-forming
     const bool last = it + 1 == lins;
-    const Pass p = last ? point_pass(std::true_type{}, m, !fresh) : point_pass(std::false_type{}, m, !fresh);
+    // (four instances: with or without the reported matrix f, with or without re-forming)
+    const Pass p = last ? (fresh ? point_pass(std::true_type{}, m, std::false_type{})
+                                 : point_pass(std::true_type{}, m, std::true_type{}))
+                        : (fresh ? point_pass(std::false_type{}, m, std::false_type{})
+                                 : point_pass(std::false_type{}, m, std::true_type{}));
     const S cost = p.cost;
     if (it > 0 && cost > cost_prev) {  // the last step did not descend: back to the previous iterate
       m = prev;
