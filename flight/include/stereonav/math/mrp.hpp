@@ -21,12 +21,27 @@ inline Mat3<S> skew(const Vec3<S>& v) {
 
 /// Passive DCM of an MRP, paper 000 eq 12: A = I + (8[s x]^2 - 4(1 - s^T s)[s x]) / (1 + s^T s)^2.
 /// No input checks: for inner loops whose inputs are already validated.
+/// Entry by entry, with [s x]^2 = s s^T - s^T s I: the same operations as the matrix form
+/// I + (8 [s x] [s x] - 4 (1 - s^T s) [s x]) / (1 + s^T s)^2 (bit for bit where the compiler does
+/// not fuse multiply-adds), without the 3x3 product and its 18 zero terms.
 template <typename S>
 inline Mat3<S> dcm_from_mrp(const Vec3<S>& sigma) {
+  const S x = sigma(0), y = sigma(1), z = sigma(2);
   const S s2 = sigma.squaredNorm();
-  const Mat3<S> sx = skew(sigma);
   const S den = (S(1) + s2) * (S(1) + s2);
-  return Mat3<S>::Identity() + (S(8) * sx * sx - S(4) * (S(1) - s2) * sx) / den;
+  const S c = S(4) * (S(1) - s2);
+  const S xy = S(8) * (x * y), xz = S(8) * (x * z), yz = S(8) * (y * z);
+  Mat3<S> A;
+  A(0, 0) = S(1) + (S(-8) * (z * z + y * y)) / den;
+  A(1, 1) = S(1) + (S(-8) * (z * z + x * x)) / den;
+  A(2, 2) = S(1) + (S(-8) * (y * y + x * x)) / den;
+  A(0, 1) = (xy + c * z) / den;
+  A(1, 0) = (xy - c * z) / den;
+  A(0, 2) = (xz - c * y) / den;
+  A(2, 0) = (xz + c * y) / den;
+  A(1, 2) = (yz + c * x) / den;
+  A(2, 1) = (yz - c * x) / den;
+  return A;
 }
 
 /// Quaternion (Euler parameters, scalar first: beta0, beta1..3) of a passive DCM by Sheppard's
