@@ -1325,13 +1325,16 @@ typename MotionEstimator<S>::ReportSums MotionEstimator<S>::report_sums(const Mo
     rc[r] = lanes::splat(m.r_c(r));
   }
   V L = {}, r2 = {}, c1[3] = {}, cc[6] = {};
-  for (std::size_t k = 0; k < n; k += 2) {  // n <= kMaxLandmarks
-    const bool two = k + 1 < n;
-    const std::uint32_t i0 = idx[k], i1 = two ? idx[k + 1] : i0;
-    const lanes::M2<S> keep = two ? lanes::M2<S>{-1, -1} : lanes::M2<S>{-1, 0};  // an odd count: lane 1 cleared
-    V d[3], p1[3];
+  // Rows i0, i1 (one per lane); with `odd`, lane 1 repeats i0 and is cleared from every sum.
+  auto rows = [&](std::uint32_t i0, std::uint32_t i1, auto odd) {
+    auto keep = [&](V x) {
+      if constexpr (decltype(odd)::value) return lanes::select<S>(lanes::M2<S>{-1, 0}, x);
+      return x;
+    };
+    V p0[3], d[3], p1[3];
     for (int r = 0; r < 3; ++r) {
-      d[r] = V{p0_[i0](r), p0_[i1](r)} - rc[r];
+      p0[r] = V{p0_[i0](r), p0_[i1](r)};
+      d[r] = p0[r] - rc[r];
       p1[r] = V{p1_[i0](r), p1_[i1](r)};
     }
     const V nd = lanes::sqrt<S>(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
@@ -1342,14 +1345,21 @@ typename MotionEstimator<S>::ReportSums MotionEstimator<S>::report_sums(const Mo
       const V x = p1[r] / n1 - (Am[r][0] * u[0] + Am[r][1] * u[1] + Am[r][2] * u[2]);  // eq 10 minus eq 11
       res2 += x * x;
     }
-    L += lanes::select<S>(keep, res2);
-    V w[6];
+    L += keep(res2);
+    // e^T W e with e = p1 - A p0 + A r_c (the operations of residual2_lanes)
+    V w[6], e[3];
     load_weight_lanes<S>(w_exact_, i0, i1, w);
-    r2 += lanes::select<S>(keep, residual2_lanes(Am, Arc, p0_[i0], p0_[i1], p1_[i0], p1_[i1], w));
-    for (int r = 0; r < 3; ++r) c1[r] += lanes::select<S>(keep, p1[r]);
-    for (int j = 0; j < 6; ++j)
-      cc[j] += lanes::select<S>(keep, V{cov_.c1[j][i0], cov_.c1[j][i1]});
-  }
+    for (int r = 0; r < 3; ++r) e[r] = p1[r] - (Am[r][0] * p0[0] + Am[r][1] * p0[1] + Am[r][2] * p0[2]) + Arc[r];
+    const V y0 = w[0] * e[0] + w[1] * e[1] + w[2] * e[2];
+    const V y1 = w[1] * e[0] + w[3] * e[1] + w[4] * e[2];
+    const V y2 = w[2] * e[0] + w[4] * e[1] + w[5] * e[2];
+    r2 += keep(e[0] * y0 + e[1] * y1 + e[2] * y2);
+    for (int r = 0; r < 3; ++r) c1[r] += keep(p1[r]);
+    for (int j = 0; j < 6; ++j) cc[j] += keep(V{cov_.c1[j][i0], cov_.c1[j][i1]});
+  };
+  std::size_t k = 0;
+  for (; k + 1 < n; k += 2) rows(idx[k], idx[k + 1], std::false_type{});  // n <= kMaxLandmarks
+  if (k < n) rows(idx[k], idx[k], std::true_type{});  // an odd count's last row
   ReportSums rs;
   rs.L = L[0] + L[1];
   rs.r2 = r2[0] + r2[1];
@@ -1579,10 +1589,18 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   }
   Mat6<S> Hinv;
   if (!inverse6(H, Hinv)) return fail(Status::kDegenerate);
+  // Report: L (eq 13) and the weighted RMS over the inliers, the inliers' centroid at t + 1 and
+  // its covariance.
+  const ReportSums rs = report_sums(m, final_idx, ninl);
+  // An inlier at r_c or at the camera (a zero-length unit vector of eq 10-11) would make L NaN:
+  // a status, not a silent NaN in the result (the last good estimate stays the prior).
+  if (!is_finite(rs.L) || !is_finite(rs.r2) || !all_finite(rs.c1) || !all_finite(rs.cc))
+    return fail(Status::kDegenerate);
   // Covariance of (dtheta, du) -> (dtheta, dr_c) with dr_c = A^T (du + [pivot x] dtheta) (the
-  // first order of apply_step, whose pivot is the centroid of the points H was formed on: the
-  // bundle block above may have changed the inlier list); times sigma_px^2.
-  const Vec3<S> pivot_H = centroid_t1(final_idx, ninl);
+  // first order of apply_step, whose pivot is the centroid of the points H was formed on -- the
+  // report's centroid of the final inliers: the bundle block above may have changed the inlier
+  // list); times sigma_px^2.
+  const Vec3<S> pivot_H = rs.c1 / S(ninl);
   Mat6<S> T = Mat6<S>::Identity();
   T.template bottomLeftCorner<3, 3>() = m.A.transpose() * skew(pivot_H);
   T.template bottomRightCorner<3, 3>() = m.A.transpose();
@@ -1594,13 +1612,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   const S max_var = cfg_.max_rotation_sigma_rad * cfg_.max_rotation_sigma_rad;
   if (!(cov(0, 0) <= max_var && cov(1, 1) <= max_var && cov(2, 2) <= max_var)) return fail(Status::kDegenerate);
 
-  // Report: L (eq 13) and the weighted RMS over the inliers, the inliers' centroid at t + 1 and
-  // its covariance; the per-row inlier mask.
-  ReportSums rs = report_sums(m, final_idx, ninl);
-  // An inlier at r_c or at the camera (a zero-length unit vector of eq 10-11) would make L NaN:
-  // a status, not a silent NaN in the result (the last good estimate stays the prior).
-  if (!is_finite(rs.L) || !is_finite(rs.r2) || !all_finite(rs.c1) || !all_finite(rs.cc))
-    return fail(Status::kDegenerate);
+  // the per-row inlier mask
   for (std::size_t k = 0; k < ninl; ++k) out.inliers[valid_idx_[final_idx[k]]] = true;
   out.centroid_t1_C = rs.c1 / S(ninl);
   out.centroid_cov = rs.cc * (cfg_.pixel_sigma_px * cfg_.pixel_sigma_px / (S(ninl) * S(ninl)));
