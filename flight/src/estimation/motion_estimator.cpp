@@ -300,6 +300,7 @@ void MotionEstimator<S>::reset() {
   prior_sigma_.setZero();
   prior_r_c_.setZero();
   rng_.reseed(cfg_.seed);
+  for (std::size_t k = 0; k < cap::kMaxLandmarks; ++k) scratch_[k] = static_cast<std::uint32_t>(k);  // the sampler's identity
 }
 
 // Step 2 of paper 000 section 3: triangulate both frames (eq 9) and the first-order covariance
@@ -1443,7 +1444,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       }
     }
     if (fast) {
-      for (std::size_t k = 0; k < nvalid_; ++k) lo_set_[k] = false;  // nvalid_ <= kMaxLandmarks
+      std::memset(lo_set_, 0, nvalid_ * sizeof(bool));  // nvalid_ <= kMaxLandmarks
       for (std::size_t k = 0; k < nset; ++k) lo_set_[set[k]] = true;  // nset <= nvalid_
       have_lo_set = true;
     }
@@ -1452,7 +1453,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
                                                     cfg_.max_iterations);
   std::uint32_t it = 0;
   bool pure_drawn = false;
-  for (std::size_t k = 0; k < nvalid_; ++k) scratch_[k] = static_cast<std::uint32_t>(k);  // nvalid_ <= kMaxLandmarks
+  // (scratch_ holds the identity permutation: filled by reset(), restored by every draw)
   for (it = 0; it < k_cap && it < k_needed; ++it) {
     rng_.sample_distinct_from_identity<cap::kMaxSampleSize>(scratch_, nvalid_, n, sample_);  // n <= kMaxSampleSize
     if (truth_inlier) {
@@ -1532,8 +1533,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
     }
     ninl = inlier_list(m, lw_exact_, cur);
     if (ninl < cfg_.min_inliers) return fail(Status::kNoConsensus);
-    bool same = round > 0 && ninl == nprev;
-    for (std::size_t k = 0; k < ninl && same; ++k) same = cur[k] == prev[k];
+    const bool same = round > 0 && ninl == nprev && std::memcmp(cur, prev, ninl * sizeof(std::uint32_t)) == 0;
     if (same && have_h) break;
     bool okr;
     if (cfg_.method == EstimatorMethod::kPaper) {
@@ -1578,7 +1578,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       std::uint32_t* other = (final_idx == sel_) ? sel2_ : sel_;
       const std::size_t n2 = inlier_list(m, lw_exact_, other);
       bool same = n2 == ninl;
-      for (std::size_t k = 0; k < n2 && same; ++k) same = other[k] == final_idx[k];
+      same = same && std::memcmp(other, final_idx, n2 * sizeof(std::uint32_t)) == 0;
       if (same) break;
       if (n2 < cfg_.min_inliers) return fail(Status::kNoConsensus);
       final_idx = other;
