@@ -361,7 +361,7 @@ def write_markdown(path: Path, rows: list[dict], m7: dict, args, ranges: list[fl
     by = {(r["stage"], r["method"], r["range_m"]): r for r in rows}
     rng_h = [f"{r:g} m" for r in ranges]
     head = (["stage", "method"] + [f"x86-64 {h}" for h in rng_h] + [f"aarch64 {h}" for h in rng_h]
-            + [f"aarch64 / x86-64 ({' / '.join(rng_h)})", "goal (issue 3, x86-64)", "M7 text / data / bss (B)", "M7 worst stack (B)"])
+            + [f"aarch64 / x86-64 ({' / '.join(rng_h)})", "goal (issue 3)", "M7 text / data / bss (B)", "M7 worst stack (B)"])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     sizes, stacks = m7["sizes"], m7["stacks"]
     for s in STAGES:
@@ -379,8 +379,11 @@ def write_markdown(path: Path, rows: list[dict], m7: dict, args, ranges: list[fl
                 if goal is None:
                     cells.append("—")
                 else:
-                    met = all(r["host_per_pair"] <= goal[0] for r in rs)
-                    cells.append(f"≤ {goal[1]}: {'met' if met else 'not met'}")
+                    met_h = all(r["host_per_pair"] <= goal[0] for r in rs)
+                    met_a = all(r["aarch64_per_pair"] <= goal[0] for r in rs)
+                    verdict = ("met" if met_h and met_a else "met on aarch64, not on x86-64" if met_a
+                               else "met on x86-64, not on aarch64" if met_h else "not met")
+                    cells.append(f"≤ {goal[1]}: {verdict}")
             if mi == 0 and s.m7_object and s.m7_object in sizes:
                 t, d, b = sizes[s.m7_object]
                 cells.append(f"{t} / {d} / {b} (`{s.m7_object}`)")
@@ -452,7 +455,9 @@ How to read it:
   differ (AArch64 has three-operand instructions and fuses a·b + c into one FMADD at `-O3`;
   baseline x86-64 SSE2 has neither), so the ratio column is the cross-ISA instruction factor, not
   a speed ratio. {closure}
-* **goal**: issue 3's bounds on callgrind instructions per pair (fast ≤ 100 k, paper ≤ 4 M).
+* **goal**: issue 3's bounds on instructions per pair (fast ≤ 100 k, paper ≤ 4 M), judged on each
+  instruction set at every range of the table (this table's paper rows run the default DE
+  settings, not paper-4M: `docs/results.md` section 4).
 * **M7** (arm-none-eabi-gcc, `-Os`, float): text / data / bss of the core object that implements
   the stage (`arm-none-eabi-size`); RANSAC, refinement and the whole call share
   `motion_estimator.cpp`. Worst stack = the deepest call path from the stage's entry function
