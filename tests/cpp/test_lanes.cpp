@@ -65,99 +65,6 @@ constexpr bool kExactGrouping = false;
 
 }  // namespace
 
-TEST(Lanes, InverseSpd3AgreesWithTheScalarAndWithEigen) {
-  Prng rng(41);
-  for (int trial = 0; trial < 2000; ++trial) {
-    const Mat3<double> a = random_spd(rng), b = random_spd(rng);
-    lanes::V2<double> m[6], r[6];
-    pack(a, b, m);
-    const lanes::M2<double> ok = lanes::inverse_spd3<double>(m, r);
-    Mat3<double> sa, sb;
-    ASSERT_TRUE(inverse_spd3(a, sa));
-    ASSERT_TRUE(inverse_spd3(b, sb));
-    ASSERT_NE(ok[0], 0);
-    ASSERT_NE(ok[1], 0);
-    const Mat3<double> la = lane_matrix<double>(r, 0), lb = lane_matrix<double>(r, 1);
-    // the same operations in the same order as the scalar inverse_spd3: on x86-64 (SSE2, no
-    // a*b+c contraction) bit for bit; elsewhere the compiler may contract the two differently
-    if (kExactGrouping) {
-      EXPECT_EQ(la, sa) << trial;
-      EXPECT_EQ(lb, sb) << trial;
-    } else {
-      EXPECT_LE((la - sa).norm(), grouping_tolerance(a, sa) * sa.norm()) << trial;
-      EXPECT_LE((lb - sb).norm(), grouping_tolerance(b, sb) * sb.norm()) << trial;
-    }
-    // and an inverse: Eigen's LU on the full matrix (condition numbers up to ~1e5; LU and the
-    // adjugate round differently, at the scale of grouping_tolerance)
-    EXPECT_LE((la - a.inverse()).norm(), grouping_tolerance(a, sa) * la.norm()) << trial;
-    // (the residual of the identity scales with the condition number |a| |a^-1|)
-    EXPECT_LE((la * a - Mat3<double>::Identity()).norm(), 1e-11 * a.norm() * la.norm()) << trial;
-  }
-}
-
-TEST(Lanes, InverseSpd3RefusesWhatTheScalarRefusesLaneByLane) {
-  const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
-  const Mat3<double> good = (Mat3<double>() << 4, 1, 0, 1, 3, 0.5, 0, 0.5, 2).finished();
-  Mat3<double> indefinite = good;
-  indefinite(2, 2) = -2;
-  Mat3<double> singular = Mat3<double>::Zero();
-  singular(0, 0) = 1;
-  Mat3<double> with_nan = good;
-  with_nan(1, 2) = with_nan(2, 1) = nan;
-  Mat3<double> with_inf = good;
-  with_inf(0, 0) = inf;
-  const Mat3<double> zero_det = Mat3<double>::Identity() * 1e-110;  // det 1e-330 rounds to 0
-  // det 1e-312: positive and denormal, so 1/det overflows (the fuzz finding; the finite(1/det) test)
-  const Mat3<double> denormal_det = Mat3<double>::Identity() * 1e-104;
-  // det 1e-110 and 1/det finite, but the entry 1/a = 1e310 overflows (the finite-sum test)
-  Mat3<double> huge_entry = Mat3<double>::Zero();
-  huge_entry.diagonal() << 1e-310, 1e100, 1e100;
-  const Mat3<double> bad[] = {indefinite, singular, with_nan, with_inf, zero_det, denormal_det, huge_entry};
-  for (const Mat3<double>& x : bad) {
-    Mat3<double> s;
-    ASSERT_FALSE(inverse_spd3(x, s));
-    for (int ln = 0; ln < 2; ++ln) {  // the bad matrix in either lane, the good one in the other
-      lanes::V2<double> m[6], r[6];
-      if (ln == 0) {
-        pack(x, good, m);
-      } else {
-        pack(good, x, m);
-      }
-      const lanes::M2<double> ok = lanes::inverse_spd3<double>(m, r);
-      EXPECT_EQ(ok[ln], 0);
-      EXPECT_NE(ok[1 - ln], 0);
-      EXPECT_EQ(lane_matrix<double>(r, ln), Mat3<double>::Zero());  // refused lanes are cleared, never NaN
-      for (int j = 0; j < 6; ++j) EXPECT_FALSE(std::signbit(r[j][ln]));  // to +0
-      Mat3<double> sg;
-      ASSERT_TRUE(inverse_spd3(good, sg));
-      EXPECT_LE((lane_matrix<double>(r, 1 - ln) - sg).norm(), 1e-14 * sg.norm());
-    }
-  }
-}
-
-TEST(Lanes, FloatLanesAgreeWithTheScalarFloatCode) {
-  Prng rng(43);
-  for (int trial = 0; trial < 500; ++trial) {
-    // condition numbers up to ~1e2: at the 1e5 of the double test, float's adjugate has no digit left
-    const Mat3<float> a = random_spd(rng, 2.0).cast<float>(), b = random_spd(rng, 2.0).cast<float>();
-    lanes::V2<float> m[6], r[6];
-    pack(a, b, m);
-    const lanes::M2<float> ok = lanes::inverse_spd3<float>(m, r);
-    Mat3<float> sa = Mat3<float>::Zero(), sb = Mat3<float>::Zero();
-    const bool oka = inverse_spd3(a, sa), okb = inverse_spd3(b, sb);
-    EXPECT_EQ(ok[0] != 0, oka) << trial;
-    EXPECT_EQ(ok[1] != 0, okb) << trial;
-    ASSERT_TRUE(oka && okb) << trial;
-    if (kExactGrouping) {
-      EXPECT_EQ(lane_matrix<float>(r, 0), sa) << trial;
-      EXPECT_EQ(lane_matrix<float>(r, 1), sb) << trial;
-    } else {
-      EXPECT_LE((lane_matrix<float>(r, 0) - sa).norm(), grouping_tolerance(a, sa) * sa.norm()) << trial;
-      EXPECT_LE((lane_matrix<float>(r, 1) - sb).norm(), grouping_tolerance(b, sb) * sb.norm()) << trial;
-    }
-  }
-}
-
 TEST(Lanes, FiniteAndSelect) {
   const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
   const double big = std::numeric_limits<double>::max();
@@ -310,7 +217,13 @@ TEST(Lanes, CholeskyInverseMatchesEigenAndRefusesWhatIsNotPositiveDefinite) {
   Mat3<double> with_nan = good, with_inf = good;
   with_nan(1, 2) = with_nan(2, 1) = std::numeric_limits<double>::quiet_NaN();
   with_inf(0, 0) = std::numeric_limits<double>::infinity();
-  for (const Mat3<double>& bad : {indefinite, with_nan, with_inf, Mat3<double>::Zero().eval()}) {
+  // pivots whose inverse overflows: a denormal multiple of the identity (W = 1e310 I), and one
+  // tiny diagonal entry beside large ones (the finiteness test of the sum of W's and Q's entries)
+  const Mat3<double> denormal = Mat3<double>::Identity() * 1e-310;
+  Mat3<double> huge_entry = Mat3<double>::Zero();
+  huge_entry.diagonal() << 1e-310, 1e100, 1e100;
+  for (const Mat3<double>& bad :
+       {indefinite, with_nan, with_inf, Mat3<double>::Zero().eval(), denormal, huge_entry}) {
     lanes::V2<double> m[6], w[6], q[6];
     pack(good, bad, m);
     const lanes::M2<double> ok = lanes::inverse_factor_spd3<double>(m, w, q);
@@ -322,6 +235,17 @@ TEST(Lanes, CholeskyInverseMatchesEigenAndRefusesWhatIsNotPositiveDefinite) {
       EXPECT_TRUE(std::isnan(q[j][1]));
     }
   }
+}
+
+TEST(Lanes, CholeskyInverseAcceptsTinyButRepresentableCovariances) {
+  // 1e-104 I: the adjugate's determinant (1e-312) would overflow its reciprocal, but the factor's
+  // pivots (1e-52) and W = 1e104 I are representable, so the lane is accepted and exact.
+  lanes::V2<double> m[6], w[6], q[6];
+  const Mat3<double> tiny = Mat3<double>::Identity() * 1e-104;
+  pack(tiny, tiny, m);
+  const lanes::M2<double> ok = lanes::inverse_factor_spd3<double>(m, w, q);
+  EXPECT_TRUE(ok[0] != 0 && ok[1] != 0);
+  EXPECT_LE((lane_matrix<double>(w, 0) - Mat3<double>::Identity() * 1e104).norm(), 1e-14 * 1e104);
 }
 
 TEST(Lanes, FloatMetricMatchesTheDoubleWeightedResidualAlongTheDepthAxis) {

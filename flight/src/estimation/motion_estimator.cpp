@@ -119,7 +119,7 @@ template <bool WithUu = true, typename T>
 }
 
 /// Row and column of the six distinct entries of a symmetric 3x3 matrix, in the order of
-/// lanes::inverse_spd3: 00 01 02 11 12 22.
+/// lanes::inverse_factor_spd3's w: 00 01 02 11 12 22.
 constexpr int kSymRow[6] = {0, 0, 0, 1, 1, 2};
 constexpr int kSymCol[6] = {0, 1, 2, 1, 2, 2};
 

@@ -84,35 +84,6 @@ inline V2<S> sqrt(V2<S> x) {
 inline V2<double> to_double(V2<double> x) { return x; }
 inline V2<double> to_double(V2<float> x) { return V2<double>{static_cast<double>(x[0]), static_cast<double>(x[1])}; }
 
-/// Lane-wise inverse_spd3 (geometry/stereo_covariance.hpp): the same adjugate and the same tests,
-/// on the six distinct entries (00 01 02 11 12 22) of a symmetric 3x3 matrix per lane. A lane that
-/// is not positive definite or not finite gets all six entries +0; the mask says which lanes passed.
-template <typename S>
-inline M2<S> inverse_spd3(const V2<S> (&m)[6], V2<S> (&out)[6]) {
-  typedef V2<S> V;
-  const V a = m[0], b = m[1], c = m[2], d = m[3], e = m[4], f = m[5];
-  const V A = d * f - e * e, B = c * e - b * f, C = b * e - c * d;
-  const V det = a * A + b * B + c * C;
-  const V zero = splat(S(0));
-  const V minor = a * d - b * b;
-  M2<S> ok = greater<S>(a, zero) & greater<S>(minor, zero) & greater<S>(det, zero) & finite<S>(det);
-  const V one = splat(S(1));
-  // lanes that failed may divide by zero: no trap (IEEE default), and the result is cleared below
-  const V inv = one / det;
-  ok &= finite<S>(inv);
-  const V r00 = A * inv, r01 = B * inv, r02 = C * inv;
-  const V r11 = (a * f - c * c) * inv, r12 = (b * c - a * e) * inv, r22 = minor * inv;
-  ok &= finite<S>(r00 + r01 + r02 + r11 + r12 + r22);
-  out[0] = select<S>(ok, r00);
-  out[1] = select<S>(ok, r01);
-  out[2] = select<S>(ok, r02);
-  out[3] = select<S>(ok, r11);
-  out[4] = select<S>(ok, r12);
-  out[5] = select<S>(ok, r22);
-  return ok;
-}
-
-
 // Four-lane float vectors for the inlier metric (score(), inlier_list() of the motion estimator):
 // four rows per instruction, SSE on x86-64, NEON on aarch64, scalar quadruples elsewhere. The
 // metric only decides inlier or outlier and ranks hypotheses; the fits stay in the estimator's
