@@ -63,11 +63,6 @@ inline M2<S> greater(V2<S> a, V2<S> b) {
   return (M2<S>)(a > b);
 }
 
-template <typename S>
-inline bool any(M2<S> m) {
-  return (m[0] | m[1]) != 0;
-}
-
 /// Lane-wise square root, correctly rounded as std::sqrt is (one sqrtpd on SSE2, one fsqrt on
 /// NEON for double; per lane elsewhere). Inputs here are sums of squares (never negative).
 template <typename S>
