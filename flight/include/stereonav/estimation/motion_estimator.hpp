@@ -43,7 +43,9 @@ struct EstimatorConfig {
   std::uint32_t min_inliers = 6;        //!< fewer inliers than this: kNoConsensus
   /// Gauss-Newton steps of the fast refinement per re-classification round (<= cap::kMaxRefineIterations;
   /// kProfile: one linearisation each, at least one; 2 measured: docs/results.md section 1; a kProfile
-  /// round after the first, which starts at the previous round's estimate, takes one less). Also the
+  /// round after the first, which starts at the previous round's estimate, takes one less; more is
+  /// not better at range: 20 steps, the stationary point, took the 40 m RMS from 1.28 to 1.89x the
+  /// bound, docs/results.md section 4). Also the
   /// iteration cap of kWeighted's rounds and of the weighted round before kBundle (10 before the
   /// profile refinement became the default; both converge in two or three).
   std::uint32_t refine_iterations = 2;
