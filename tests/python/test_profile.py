@@ -1,7 +1,7 @@
 """The profile tool (tools/profile): the qemu instruction-count plugin counts a loop of known
-length exactly, the stage driver's markers bracket each stage once per pair, host (callgrind) and
-aarch64 (plugin) counts of the same stage agree to an order of magnitude, and the M7 stack-depth
-sum follows the deepest path. The full table (docs/profile.md, `make profile`) is not run here."""
+length exactly and the same regions as callgrind for arm64, the stage driver's markers bracket
+each stage once per pair, host (callgrind) and aarch64 (plugin) counts of the same stage agree to
+an order of magnitude, and the M7 stack-depth sum follows the deepest path. The full table (docs/profile.md, `make profile`) is not run here."""
 import importlib.util
 import json
 import re
@@ -102,6 +102,34 @@ def test_stage_counts_host_and_aarch64_agree_in_magnitude():
     per_pair = {s: r["host_total"] / r["pairs"] for s, r in rows.items()}
     assert per_pair["triangulation"] > 80 * 2 * 20, per_pair
     assert per_pair["triangulation"] > per_pair["tracker"], per_pair
+
+
+@need_qemu
+@pytest.mark.timeout(600)
+def test_plugin_and_callgrind_for_arm64_count_the_same_regions(plugin, tmp_path):
+    # The plugin against an independent counter of the same instruction set: callgrind of
+    # Debian's valgrind for arm64, run under qemu-aarch64, on the same aarch64 driver between the
+    # same markers (profile.py, "callgrind on both instruction sets"). Triangulation's instruction
+    # path does not depend on the arithmetic's last bits (valgrind does not fuse FMADD), so the
+    # two counts differ by the markers' glue only: the same few instructions per region at any
+    # number of pairs. (Each count of a run moves by an instruction or two from run to run: the
+    # stage timers' min / max updates branch on the cycle counter's value.)
+    a64 = ROOT / "build" / "aarch64" / "tools" / "bench" / "stereonav_profile_stages"
+    if not a64.is_file():
+        pytest.skip("needs the aarch64 build of the stage driver (make test-aarch64)")
+    vg = profile.ensure_valgrind_arm64(ROOT / "build" / "valgrind-arm64")
+    if isinstance(vg, str):
+        pytest.skip(f"valgrind for arm64: {vg}")
+    diff = {}
+    for pairs in (2, 5):
+        argv = profile.driver_argv("fast", 20, pairs, 60, 0.75, "triangulation")
+        cg = profile.callgrind_a64_count(vg, a64, argv, tmp_path)
+        pl, regions = profile.qemu_count(plugin, a64, argv, tmp_path)
+        assert regions == pairs
+        assert cg > 1000 * pairs, (cg, pl)          # callgrind counted the regions
+        diff[pairs] = cg - pl
+    assert 0 < diff[2] / 2 < 64, diff                     # a few instructions per region
+    assert abs(diff[5] / 5 - diff[2] / 2) < 2, diff       # the same few at 2 and at 5 pairs
 
 
 def test_worst_stack_follows_the_deepest_path():

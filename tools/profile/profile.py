@@ -14,6 +14,10 @@ estimator call), each method (fast, paper) and each range of the debris preset:
   driver's marker functions, `--collect-atstart=no`);
 * counts guest instructions on aarch64 with qemu-aarch64 and the project's plugin
   (tools/profile/qemu_insn_plugin.c), which counts between the same markers;
+* counts the whole estimator call (and triangulation) on aarch64 with callgrind too: Debian's
+  valgrind for arm64, downloaded once by `apt-get download valgrind:arm64` with private package
+  lists and unpacked into build/valgrind-arm64 (not installed; the system's dpkg configuration is
+  not touched), run under qemu-aarch64 (`--no-callgrind-aarch64` skips it);
 * reads the Cortex-M7 code size (text/data/bss of each object of the core, arm-none-eabi-size)
   and the worst stack depth of each stage's entry function (the call graph from
   -fcallgraph-info=su with each function's frame from -fstack-usage, summed along the deepest
@@ -206,6 +210,82 @@ def measure(args, host_drv: Path, a64_drv: Path, plugin: Path, stages, methods, 
     return rows
 
 
+# ---- callgrind on aarch64 ----------------------------------------------------------------------
+# Debian's valgrind for arm64 runs under qemu-aarch64 (user mode): its callgrind counts the
+# aarch64 driver between the same markers (client requests; tools/bench/CMakeLists.txt gives the
+# cross build valgrind's headers). The package is downloaded and unpacked into the build tree, not
+# installed. Issue 3 names callgrind instructions as its measure; this gives that measure on the
+# flight instruction set too. The rows it counts (the ones issue 3 judges, and triangulation, a
+# stage whose instruction path does not depend on the arithmetic's last bits):
+CALLGRIND_A64_ROWS = [("triangulation", "fast"), ("estimate", "fast"), ("estimate", "paper")]
+
+
+def ensure_valgrind_arm64(root: Path) -> Path | str:
+    """The unpacked valgrind:arm64 under `root` (downloaded once), or why not.
+
+    apt-get downloads the package with a private state directory next to `root` (the arm64
+    package lists of the system's own sources, verified by their keys), so the system's dpkg
+    configuration is not touched and nothing is installed."""
+    tool_bin = root / "usr" / "libexec" / "valgrind" / "callgrind-arm64-linux"
+    if tool_bin.is_file():
+        return root
+    if shutil.which("apt-get") is None or shutil.which("dpkg-deb") is None:
+        return "needs apt-get and dpkg-deb (Debian)"
+    work = root.parent / (root.name + "-apt")
+    for d in (work / "state" / "lists" / "partial", work / "cache" / "archives" / "partial", work / "deb"):
+        d.mkdir(parents=True, exist_ok=True)
+    opts = ["-q", "-o", "APT::Architecture=arm64", "-o", "APT::Architectures=arm64",
+            "-o", f"Dir::State={work / 'state'}", "-o", "Dir::State::status=/dev/null",
+            "-o", f"Dir::Cache={work / 'cache'}", "-o", "Debug::NoLocking=1"]
+    log("profile: downloading valgrind:arm64 (private apt lists; nothing is installed)")
+    for cmd in (["apt-get", *opts, "update"], ["apt-get", *opts, "download", "valgrind:arm64"]):
+        r = subprocess.run(cmd, cwd=work / "deb", capture_output=True, text=True)
+        if r.returncode != 0:
+            return f"`{' '.join(cmd[:1] + cmd[-2:])}` failed: {(r.stderr or r.stdout).strip().splitlines()[-1:]}"
+    debs = sorted((work / "deb").glob("valgrind_*_arm64.deb"))
+    if not debs:
+        return "apt-get download gave no valgrind_*_arm64.deb"
+    root.mkdir(parents=True, exist_ok=True)
+    run(["dpkg-deb", "-x", str(debs[-1]), str(root)])
+    return root if tool_bin.is_file() else "the package has no callgrind-arm64-linux"
+
+
+def callgrind_a64_count(vg_root: Path, driver: Path, argv: list[str], workdir: Path) -> int:
+    """Instructions executed between the aarch64 driver's markers, by valgrind-arm64's callgrind."""
+    out = workdir / "callgrind-a64.out"
+    libexec = vg_root / "usr" / "libexec" / "valgrind"
+    env = dict(os.environ, VALGRIND_LIB=str(libexec), VALGRIND_LAUNCHER=str(vg_root / "usr" / "bin" / "valgrind"))
+    # the tool binary itself (the launcher would exec it, which qemu-user cannot without binfmt)
+    run([tool("qemu-aarch64"), "-L", AARCH64_SYSROOT, str(libexec / "callgrind-arm64-linux"), "--tool=callgrind",
+         "--collect-atstart=no", f"--callgrind-out-file={out}", str(driver), *argv], env=env)
+    m = re.search(r"^(?:totals|summary):\s+(\d+)", out.read_text(), re.M)
+    if m is None:
+        raise RuntimeError(f"no totals in {out}")
+    out.unlink()
+    return int(m.group(1))
+
+
+def measure_callgrind_a64(args, a64_drv: Path, ranges) -> list[dict] | str:
+    """Callgrind's counts on aarch64 for CALLGRIND_A64_ROWS, or why they were not measured."""
+    vg = ensure_valgrind_arm64(Path(args.valgrind_arm64_dir).resolve())
+    if isinstance(vg, str):
+        log(f"profile: callgrind on aarch64 skipped: {vg}")
+        return vg
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="stereonav-profile-") as tmp:
+        jobs = [(s, m, r) for s, m in CALLGRIND_A64_ROWS for r in ranges]
+        t0 = time.monotonic()
+        for k, (stage, method, range_m) in enumerate(jobs, 1):
+            pairs = args.pairs_paper if method == "paper" else args.pairs_fast
+            argv = driver_argv(method, range_m, pairs, args.landmarks, args.w, stage)
+            n = callgrind_a64_count(vg, a64_drv, argv, Path(tmp))
+            rows.append({"stage": stage, "method": method, "range_m": range_m, "pairs": pairs,
+                         "aarch64_callgrind_total": n, "aarch64_callgrind_per_pair": n / pairs})
+            log(f"profile: callgrind on aarch64 {k}/{len(jobs)} {stage} {method} {range_m:g} m"
+                f"  {time.monotonic() - t0:4.0f} s")
+    return rows
+
+
 # ---- Cortex-M7: size and stack -----------------------------------------------------------------
 
 def m7_build(args) -> Path:
@@ -357,7 +437,45 @@ def versions() -> dict:
             "arm-none-eabi-gcc": first(["arm-none-eabi-gcc", "--version"]), "commit": commit}
 
 
-def write_markdown(path: Path, rows: list[dict], m7: dict, args, ranges: list[float]) -> None:
+def callgrind_a64_section(rows: list[dict], cg64: list[dict] | str, ranges: list[float]) -> str:
+    """The "callgrind on both instruction sets" table, or why it is missing."""
+    if isinstance(cg64, str):
+        return (f"Not measured on this run: {cg64}. With it, `make profile` adds the rows issue 3 judges "
+                "counted by callgrind on aarch64 too (valgrind for arm64 under qemu-aarch64).")
+    by = {(r["stage"], r["method"], r["range_m"]): r for r in rows}
+    cg = {(r["stage"], r["method"], r["range_m"]): r for r in cg64}
+    rng_h = [f"{r:g} m" for r in ranges]
+    head = (["stage", "method"] + [f"x86-64 callgrind {h}" for h in rng_h] + [f"aarch64 callgrind {h}" for h in rng_h]
+            + [f"aarch64 plugin {h}" for h in rng_h] + ["callgrind − plugin, aarch64 (per region)", "goal (issue 3)"])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    label = {s.name: s.label for s in STAGES}
+    for stage, method in CALLGRIND_A64_ROWS:
+        main = [by.get((stage, method, r)) for r in ranges]
+        c = [cg.get((stage, method, r)) for r in ranges]
+        if not all(m and m["built"] for m in main) or not all(c):
+            continue
+        cells = [label[stage], method]
+        cells += [fmt_count(m["host_per_pair"]) for m in main]
+        cells += [fmt_count(x["aarch64_callgrind_per_pair"]) for x in c]
+        cells += [fmt_count(m["aarch64_per_pair"]) for m in main]
+        diffs = [(x["aarch64_callgrind_total"] - m["aarch64_total"]) / m["regions"] for x, m in zip(c, main)]
+        rel_d = [(x["aarch64_callgrind_total"] - m["aarch64_total"]) / m["aarch64_total"] for x, m in zip(c, main)]
+        cells.append(" / ".join(f"{d:+.0f} ({100 * q:+.2f} %)".replace("-", "−") for d, q in zip(diffs, rel_d)))
+        goal = GOALS.get((stage, method))
+        if goal is None:
+            cells.append("—")
+        else:
+            met_h = all(m["host_per_pair"] <= goal[0] for m in main)
+            met_a = all(x["aarch64_callgrind_per_pair"] <= goal[0] for x in c)
+            verdict = ("met on both" if met_h and met_a else "met on aarch64, not on x86-64" if met_a
+                       else "met on x86-64, not on aarch64" if met_h else "not met")
+            cells.append(f"≤ {goal[1]}: {verdict}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def write_markdown(path: Path, rows: list[dict], m7: dict, args, ranges: list[float],
+                   cg64: list[dict] | str = "not requested") -> None:
     by = {(r["stage"], r["method"], r["range_m"]): r for r in rows}
     rng_h = [f"{r:g} m" for r in ranges]
     head = (["stage", "method"] + [f"x86-64 {h}" for h in rng_h] + [f"aarch64 {h}" for h in rng_h]
@@ -451,10 +569,11 @@ How to read it:
 * **x86-64** counts are callgrind's `Ir` between the driver's marker functions (client requests
   `CALLGRIND_TOGGLE_COLLECT`, run with `--collect-atstart=no`); **aarch64** counts are guest
   instructions executed between the entries of the same marker functions, counted per
-  translation block by the plugin. Both are exact and repeat to the instruction; the two ISAs
-  differ (AArch64 has three-operand instructions and fuses a·b + c into one FMADD at `-O3`;
-  baseline x86-64 SSE2 has neither), so the ratio column is the cross-ISA instruction factor, not
-  a speed ratio. {closure}
+  translation block by the plugin. Both are exact; from run to run a count moves by an
+  instruction or two per stage (the stage timers' min / max updates branch on the cycle counter's
+  value), nothing else. The two ISAs differ (AArch64 has three-operand instructions and fuses
+  a·b + c into one FMADD at `-O3`; baseline x86-64 SSE2 has neither), so the ratio column is the
+  cross-ISA instruction factor, not a speed ratio. {closure}
 * **goal**: issue 3's bounds on instructions per pair (fast ≤ 100 k, paper ≤ 4 M), judged on each
   instruction set at every range of the table (this table's paper rows run the default DE
   settings, not paper-4M: `docs/results.md` section 4).
@@ -466,12 +585,35 @@ How to read it:
   are outside the graph and not included (leaf routines of a few dozen bytes). Largest single
   frame: `{m7['largest_frame'][0]}`, {m7['largest_frame'][1]} B.
 
+## Callgrind on both instruction sets
+
+Issue 3 names callgrind instructions as its measure. The rows it judges (and triangulation), counted
+by callgrind on both instruction sets: on x86-64 with the host's valgrind (the table above), on
+aarch64 with Debian's valgrind for arm64 (`valgrind:arm64`, downloaded by `apt-get download` with
+private package lists and unpacked into `build/valgrind-arm64`, not installed) run under
+qemu-aarch64, on the same aarch64 driver and between the same markers as the plugin (valgrind's
+client requests; the cross build gets valgrind's headers, `tools/bench/CMakeLists.txt`).
+
+{callgrind_a64_section(rows, cg64, ranges)}
+
+* **callgrind − plugin**: the plugin counts from the entry of the begin marker to the entry of the
+  end marker, callgrind from the client request inside the one to the request inside the other, so
+  a stage whose instructions do not depend on the arithmetic (triangulation) differs by the same
+  few instructions in every region. The whole call differs by more, and not by a constant:
+  valgrind's arm64 translation does not fuse AArch64's FMADD (it multiplies, rounds, then adds), so
+  under callgrind the estimator computes in the rounding of an unfused build, and RANSAC and the
+  refinement take slightly different paths. (Built with `-ffp-contract=off`, the driver's results
+  under valgrind and under plain qemu agree to the printed digits; with the default contraction they
+  do not.) The plugin's count is of the flight build's own execution; callgrind's is the same
+  binary with unfused arithmetic.
+
 Machine and tools: {v['gcc']}; {v['aarch64-gcc']}; {v['arm-none-eabi-gcc']}; {v['valgrind']};
 {v['qemu']}; tree of commit {v['commit']}.
 
 Regenerate: `make profile` (= `.venv/bin/python tools/profile/profile.py`; options:
-`--ranges`, `--pairs-fast`, `--pairs-paper`, `--landmarks`, `--w`; `--json FILE` keeps the raw
-counts). Build directories: `build/profile-host`, `build/profile-aarch64`, `build/profile-m7`.
+`--ranges`, `--pairs-fast`, `--pairs-paper`, `--landmarks`, `--w`, `--no-callgrind-aarch64`;
+`--json FILE` keeps the raw counts). Build directories: `build/profile-host`,
+`build/profile-aarch64`, `build/profile-m7`; valgrind for arm64 in `build/valgrind-arm64`.
 """
     path.write_text(text)
 
@@ -509,6 +651,10 @@ def main(argv=None) -> int:
     p.add_argument("--aarch64-build", default=str(ROOT / "build" / "profile-aarch64"))
     p.add_argument("--m7-build", default=str(ROOT / "build" / "profile-m7"))
     p.add_argument("--plugin-dir", default=str(ROOT / "build" / "profile-plugin"))
+    p.add_argument("--valgrind-arm64-dir", default=str(ROOT / "build" / "valgrind-arm64"),
+                   help="where valgrind:arm64 is unpacked (downloaded there once)")
+    p.add_argument("--no-callgrind-aarch64", dest="callgrind_aarch64", action="store_false",
+                   help="skip the callgrind count on aarch64 (valgrind for arm64 under qemu)")
     p.add_argument("--quick", action="store_true", help="check mode: a few pairs of small stages, JSON only")
     p.add_argument("--quick-stages", nargs="+", default=["triangulation", "tracker"])
     p.add_argument("--host-driver", help="--quick: an already built host driver")
@@ -525,7 +671,11 @@ def main(argv=None) -> int:
     rows = measure(args, host_drv, a64_drv, plugin, STAGES, METHODS, args.ranges)
     if args.json:
         Path(args.json).write_text("".join(json.dumps(r) + "\n" for r in rows))
-    write_markdown(Path(args.out), rows, m7, args, args.ranges)
+    cg64 = measure_callgrind_a64(args, a64_drv, args.ranges) if args.callgrind_aarch64 else "turned off (--no-callgrind-aarch64)"
+    if args.json and not isinstance(cg64, str):
+        with open(args.json, "a") as fh:
+            fh.write("".join(json.dumps(r) + "\n" for r in cg64))
+    write_markdown(Path(args.out), rows, m7, args, args.ranges, cg64)
     log(f"profile: wrote {rel(Path(args.out))}")
     return 0
 

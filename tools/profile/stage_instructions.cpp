@@ -9,9 +9,10 @@
 //   stereonav_profile_stages METHOD RANGE_M W PAIRS LANDMARKS STAGE
 //   METHOD fast|paper; STAGE triangulation|ransac|refinement|tracker|filter|estimate
 //
-// Instruction counters key on the markers: under callgrind (host) each marker toggles collection
-// (valgrind client request, run with --collect-atstart=no); under qemu-aarch64 the project's
-// plugin (qemu_insn_plugin.c) counts between the markers' entries. The data are made before the
+// Instruction counters key on the markers: under callgrind (the host's, or valgrind for arm64 run
+// under qemu-aarch64) each marker toggles collection (valgrind client request, run with
+// --collect-atstart=no); under qemu-aarch64 the project's plugin (qemu_insn_plugin.c) counts
+// between the markers' entries. Outside valgrind the request is a few no-op instructions. The data are made before the
 // first marker, so only the selected stage is counted. Prints one JSON line (the cycle-counter
 // statistics of every stage in this run, from platform::StageProfile).
 #include <cstdio>
@@ -27,7 +28,7 @@
 #include "support/synthetic_pairs.hpp"
 #include "support/driver_args.hpp"
 
-#if defined(__x86_64__) && defined(__has_include)
+#if (defined(__x86_64__) || defined(__aarch64__)) && defined(__has_include)
 #if __has_include(<valgrind/callgrind.h>)
 #include <valgrind/callgrind.h>
 #define STEREONAV_PROF_CALLGRIND 1
