@@ -1,7 +1,8 @@
-"""The profile tool (tools/profile): the qemu instruction-count plugin counts a loop of known
-length exactly and the same regions as callgrind for arm64, the stage driver's markers bracket
-each stage once per pair, host (callgrind) and aarch64 (plugin) counts of the same stage agree to
-an order of magnitude, and the M7 stack-depth sum follows the deepest path. The full table (docs/profile.md, `make profile`) is not run here."""
+"""The profile tool (tools/profile): the qemu instruction-count plugin counts a loop of known length
+exactly and the same regions as callgrind for arm64, the stage driver's markers bracket each stage
+once per pair, host (callgrind) and aarch64 (plugin) counts of the same stage agree to an order of
+magnitude, and the M7 stack-depth sum follows the deepest path. The full table (docs/profile.md,
+`make profile`) is not run here."""
 import importlib.util
 import json
 import re
@@ -115,8 +116,11 @@ def test_plugin_and_callgrind_for_arm64_count_the_same_regions(plugin, tmp_path)
     # number of pairs. (Each count of a run moves by an instruction or two from run to run: the
     # stage timers' min / max updates branch on the cycle counter's value.)
     a64 = ROOT / "build" / "aarch64" / "tools" / "bench" / "stereonav_profile_stages"
+    headers = a64.parent / "valgrind-include" / "valgrind" / "callgrind.h"
     if not a64.is_file():
         pytest.skip("needs the aarch64 build of the stage driver (make test-aarch64)")
+    if not headers.is_file() or a64.stat().st_mtime < headers.parent.stat().st_mtime:  # (copied at configure)
+        pytest.skip("the aarch64 driver was built without valgrind's client-request headers")
     vg = profile.ensure_valgrind_arm64(ROOT / "build" / "valgrind-arm64")
     if isinstance(vg, str):
         pytest.skip(f"valgrind for arm64: {vg}")
@@ -129,7 +133,7 @@ def test_plugin_and_callgrind_for_arm64_count_the_same_regions(plugin, tmp_path)
         assert cg > 1000 * pairs, (cg, pl)          # callgrind counted the regions
         diff[pairs] = cg - pl
     assert 0 < diff[2] / 2 < 64, diff                     # a few instructions per region
-    assert abs(diff[5] / 5 - diff[2] / 2) < 2, diff       # the same few at 2 and at 5 pairs
+    assert abs(diff[5] / 5 - diff[2] / 2) < 4, diff       # the same few at 2 and at 5 pairs
 
 
 def test_worst_stack_follows_the_deepest_path():

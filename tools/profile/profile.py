@@ -3,7 +3,8 @@
 
 One command (also `make profile`):
 
-    .venv/bin/python tools/profile/profile.py            # ~5 min on 2 shared cores, plus the builds
+    .venv/bin/python tools/profile/profile.py    # ~5 min on 2 shared cores, plus the builds
+                                                 # and one download of valgrind:arm64
 
 builds what it needs (a Release build of the stage driver for the host and for aarch64, the
 qemu instruction-count plugin with the host C compiler, the Cortex-M7 build), then for each
@@ -23,8 +24,9 @@ estimator call), each method (fast, paper) and each range of the debris preset:
   -fcallgraph-info=su with each function's frame from -fstack-usage, summed along the deepest
   path);
 
-and writes one table to docs/profile.md. Counts are per frame pair (region count / pairs) and
-deterministic: same seeds, same binaries, same numbers.
+and writes the tables to docs/profile.md. Counts are per frame pair (region count / pairs) and
+deterministic up to an instruction or two per stage and run (same seeds, same binaries; the stage
+timers' min / max updates branch on the cycle counter's value).
 
 The stage list is data (STAGES below): a stage whose flight code does not exist is shown as "not
 built" (the driver's kStages entry says so, tools/profile/stage_instructions.cpp). The filter row
@@ -236,17 +238,25 @@ def ensure_valgrind_arm64(root: Path) -> Path | str:
         d.mkdir(parents=True, exist_ok=True)
     opts = ["-q", "-o", "APT::Architecture=arm64", "-o", "APT::Architectures=arm64",
             "-o", f"Dir::State={work / 'state'}", "-o", "Dir::State::status=/dev/null",
-            "-o", f"Dir::Cache={work / 'cache'}", "-o", "Debug::NoLocking=1"]
+            "-o", f"Dir::Cache={work / 'cache'}", "-o", "Debug::NoLocking=1",
+            "-o", "Acquire::Retries=0", "-o", "Acquire::http::Timeout=20"]
     log("profile: downloading valgrind:arm64 (private apt lists; nothing is installed)")
-    for cmd in (["apt-get", *opts, "update"], ["apt-get", *opts, "download", "valgrind:arm64"]):
-        r = subprocess.run(cmd, cwd=work / "deb", capture_output=True, text=True)
+    for verb in (["update"], ["download", "valgrind:arm64"]):
+        try:
+            r = subprocess.run(["apt-get", *opts, *verb], cwd=work / "deb", capture_output=True, text=True,
+                               timeout=300)
+        except subprocess.TimeoutExpired:
+            return f"apt-get {' '.join(verb)} timed out"
         if r.returncode != 0:
-            return f"`{' '.join(cmd[:1] + cmd[-2:])}` failed: {(r.stderr or r.stdout).strip().splitlines()[-1:]}"
+            last = ((r.stderr or r.stdout).strip().splitlines() or [""])[-1]
+            return f"apt-get {' '.join(verb)} failed: {last}"
     debs = sorted((work / "deb").glob("valgrind_*_arm64.deb"))
     if not debs:
         return "apt-get download gave no valgrind_*_arm64.deb"
     root.mkdir(parents=True, exist_ok=True)
-    run(["dpkg-deb", "-x", str(debs[-1]), str(root)])
+    r = subprocess.run(["dpkg-deb", "-x", str(debs[-1]), str(root)], capture_output=True, text=True)
+    if r.returncode != 0:
+        return f"dpkg-deb -x failed: {r.stderr.strip()}"
     return root if tool_bin.is_file() else "the package has no callgrind-arm64-linux"
 
 
@@ -278,7 +288,14 @@ def measure_callgrind_a64(args, a64_drv: Path, ranges) -> list[dict] | str:
         for k, (stage, method, range_m) in enumerate(jobs, 1):
             pairs = args.pairs_paper if method == "paper" else args.pairs_fast
             argv = driver_argv(method, range_m, pairs, args.landmarks, args.w, stage)
-            n = callgrind_a64_count(vg, a64_drv, argv, Path(tmp))
+            try:
+                n = callgrind_a64_count(vg, a64_drv, argv, Path(tmp))
+            except (subprocess.CalledProcessError, RuntimeError, OSError) as e:
+                log(f"profile: callgrind on aarch64 failed: {e}")
+                return f"callgrind for arm64 failed ({type(e).__name__})"
+            if n == 0:  # the driver was built without valgrind's headers: no client requests
+                return ("the aarch64 driver has no client requests "
+                        "(valgrind's headers were missing when it was configured)")
             rows.append({"stage": stage, "method": method, "range_m": range_m, "pairs": pairs,
                          "aarch64_callgrind_total": n, "aarch64_callgrind_per_pair": n / pairs})
             log(f"profile: callgrind on aarch64 {k}/{len(jobs)} {stage} {method} {range_m:g} m"
@@ -437,6 +454,18 @@ def versions() -> dict:
             "arm-none-eabi-gcc": first(["arm-none-eabi-gcc", "--version"]), "commit": commit}
 
 
+def goal_cell(stage: str, method: str, host: list[float], a64: list[float], both: str) -> str:
+    """Issue 3's verdict on per-pair counts (every range) on each instruction set, or "—"."""
+    goal = GOALS.get((stage, method))
+    if goal is None:
+        return "—"
+    met_h = all(x <= goal[0] for x in host)
+    met_a = all(x <= goal[0] for x in a64)
+    verdict = (both if met_h and met_a else "met on aarch64, not on x86-64" if met_a
+               else "met on x86-64, not on aarch64" if met_h else "not met")
+    return f"≤ {goal[1]}: {verdict}"
+
+
 def callgrind_a64_section(rows: list[dict], cg64: list[dict] | str, ranges: list[float]) -> str:
     """The "callgrind on both instruction sets" table, or why it is missing."""
     if isinstance(cg64, str):
@@ -445,14 +474,15 @@ def callgrind_a64_section(rows: list[dict], cg64: list[dict] | str, ranges: list
     by = {(r["stage"], r["method"], r["range_m"]): r for r in rows}
     cg = {(r["stage"], r["method"], r["range_m"]): r for r in cg64}
     rng_h = [f"{r:g} m" for r in ranges]
-    head = (["stage", "method"] + [f"x86-64 callgrind {h}" for h in rng_h] + [f"aarch64 callgrind {h}" for h in rng_h]
-            + [f"aarch64 plugin {h}" for h in rng_h] + ["callgrind − plugin, aarch64 (per region)", "goal (issue 3)"])
+    head = (["stage", "method"] + [f"x86-64 callgrind {h}" for h in rng_h]
+            + [f"aarch64 callgrind {h}" for h in rng_h] + [f"aarch64 plugin {h}" for h in rng_h]
+            + ["callgrind − plugin, aarch64 (per region)", "goal (issue 3)"])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     label = {s.name: s.label for s in STAGES}
     for stage, method in CALLGRIND_A64_ROWS:
         main = [by.get((stage, method, r)) for r in ranges]
         c = [cg.get((stage, method, r)) for r in ranges]
-        if not all(m and m["built"] for m in main) or not all(c):
+        if not all(m and m["built"] and m["regions"] and m["aarch64_total"] for m in main) or not all(c):
             continue
         cells = [label[stage], method]
         cells += [fmt_count(m["host_per_pair"]) for m in main]
@@ -461,15 +491,8 @@ def callgrind_a64_section(rows: list[dict], cg64: list[dict] | str, ranges: list
         diffs = [(x["aarch64_callgrind_total"] - m["aarch64_total"]) / m["regions"] for x, m in zip(c, main)]
         rel_d = [(x["aarch64_callgrind_total"] - m["aarch64_total"]) / m["aarch64_total"] for x, m in zip(c, main)]
         cells.append(" / ".join(f"{d:+.0f} ({100 * q:+.2f} %)".replace("-", "−") for d, q in zip(diffs, rel_d)))
-        goal = GOALS.get((stage, method))
-        if goal is None:
-            cells.append("—")
-        else:
-            met_h = all(m["host_per_pair"] <= goal[0] for m in main)
-            met_a = all(x["aarch64_callgrind_per_pair"] <= goal[0] for x in c)
-            verdict = ("met on both" if met_h and met_a else "met on aarch64, not on x86-64" if met_a
-                       else "met on x86-64, not on aarch64" if met_h else "not met")
-            cells.append(f"≤ {goal[1]}: {verdict}")
+        cells.append(goal_cell(stage, method, [m["host_per_pair"] for m in main],
+                               [x["aarch64_callgrind_per_pair"] for x in c], "met on both"))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -493,15 +516,8 @@ def write_markdown(path: Path, rows: list[dict], m7: dict, args, ranges: list[fl
                 cells += [fmt_count(r["aarch64_per_pair"]) for r in rs]
                 ratios = [r["aarch64_per_pair"] / r["host_per_pair"] for r in rs]
                 cells.append(" / ".join(f"{x:.2f}" for x in ratios))
-                goal = GOALS.get((s.name, method))
-                if goal is None:
-                    cells.append("—")
-                else:
-                    met_h = all(r["host_per_pair"] <= goal[0] for r in rs)
-                    met_a = all(r["aarch64_per_pair"] <= goal[0] for r in rs)
-                    verdict = ("met" if met_h and met_a else "met on aarch64, not on x86-64" if met_a
-                               else "met on x86-64, not on aarch64" if met_h else "not met")
-                    cells.append(f"≤ {goal[1]}: {verdict}")
+                cells.append(goal_cell(s.name, method, [r["host_per_pair"] for r in rs],
+                                       [r["aarch64_per_pair"] for r in rs], "met"))
             if mi == 0 and s.m7_object and s.m7_object in sizes:
                 t, d, b = sizes[s.m7_object]
                 cells.append(f"{t} / {d} / {b} (`{s.m7_object}`)")
@@ -597,22 +613,22 @@ client requests; the cross build gets valgrind's headers, `tools/bench/CMakeList
 {callgrind_a64_section(rows, cg64, ranges)}
 
 * **callgrind − plugin**: the plugin counts from the entry of the begin marker to the entry of the
-  end marker, callgrind from the client request inside the one to the request inside the other, so
-  a stage whose instructions do not depend on the arithmetic (triangulation) differs by the same
-  few instructions in every region. The whole call differs by more, and not by a constant:
-  valgrind's arm64 translation does not fuse AArch64's FMADD (it multiplies, rounds, then adds), so
-  under callgrind the estimator computes in the rounding of an unfused build, and RANSAC and the
-  refinement take slightly different paths. (Built with `-ffp-contract=off`, the driver's results
-  under valgrind and under plain qemu agree to the printed digits; with the default contraction they
-  do not.) The plugin's count is of the flight build's own execution; callgrind's is the same
-  binary with unfused arithmetic.
+  end marker, callgrind from the client request inside the one to the request inside the other, so a
+  stage whose instructions do not depend on the arithmetic (triangulation) differs by the same few
+  instructions in every region (to within the timers' instruction or two). The whole call differs by
+  more, and not by a constant: valgrind's arm64 translation does not fuse AArch64's FMADD (it
+  multiplies, rounds, then adds), so under callgrind the estimator computes in the rounding of an
+  unfused build, and RANSAC and the refinement take slightly different paths. (Built with
+  `-ffp-contract=off`, the driver's results under valgrind and under plain qemu agree to the printed
+  digits; with the default contraction they do not.) The plugin's count is of the flight build's own
+  execution; callgrind's is the same binary with unfused arithmetic.
 
 Machine and tools: {v['gcc']}; {v['aarch64-gcc']}; {v['arm-none-eabi-gcc']}; {v['valgrind']};
 {v['qemu']}; tree of commit {v['commit']}.
 
 Regenerate: `make profile` (= `.venv/bin/python tools/profile/profile.py`; options:
-`--ranges`, `--pairs-fast`, `--pairs-paper`, `--landmarks`, `--w`, `--no-callgrind-aarch64`;
-`--json FILE` keeps the raw counts). Build directories: `build/profile-host`,
+`--ranges`, `--pairs-fast`, `--pairs-paper`, `--landmarks`, `--w`, `--no-callgrind-aarch64`,
+`--valgrind-arm64-dir`; `--json FILE` keeps the raw counts). Build directories: `build/profile-host`,
 `build/profile-aarch64`, `build/profile-m7`; valgrind for arm64 in `build/valgrind-arm64`.
 """
     path.write_text(text)
@@ -671,7 +687,8 @@ def main(argv=None) -> int:
     rows = measure(args, host_drv, a64_drv, plugin, STAGES, METHODS, args.ranges)
     if args.json:
         Path(args.json).write_text("".join(json.dumps(r) + "\n" for r in rows))
-    cg64 = measure_callgrind_a64(args, a64_drv, args.ranges) if args.callgrind_aarch64 else "turned off (--no-callgrind-aarch64)"
+    cg64 = (measure_callgrind_a64(args, a64_drv, args.ranges) if args.callgrind_aarch64
+            else "turned off (--no-callgrind-aarch64)")
     if args.json and not isinstance(cg64, str):
         with open(args.json, "a") as fh:
             fh.write("".join(json.dumps(r) + "\n" for r in cg64))
