@@ -136,6 +136,23 @@ def test_plugin_and_callgrind_for_arm64_count_the_same_regions(plugin, tmp_path)
     assert abs(diff[5] / 5 - diff[2] / 2) < 4, diff       # the same few at 2 and at 5 pairs
 
 
+@need_qemu
+@pytest.mark.timeout(300)
+def test_plugin_counts_each_call_of_the_estimator_driver(plugin, tmp_path):
+    # The driver of docs/results.md section 4 marks each estimate() call, so the plugin counts the
+    # calls themselves on aarch64: one region per pair, the data made outside them.
+    drv = ROOT / "build" / "aarch64" / "tools" / "bench" / "stereonav_bench_estimator"
+    if not drv.is_file():
+        pytest.skip("needs the aarch64 build of the estimator driver (make test-aarch64)")
+    counts = {}
+    for pairs in (2, 4):
+        region, regions, total = _plugin_run(plugin, drv, ["fast", "20", "0.75", str(pairs), "60"], tmp_path)
+        assert regions == pairs
+        assert 20_000 * pairs < region < 0.9 * total, (region, total)   # estimate() only, not the data
+        counts[pairs] = region
+    assert counts[4] > counts[2]
+
+
 def test_worst_stack_follows_the_deepest_path():
     # main(8) -> a(100) -> c(10);  main -> b(40) -> c;  b -> d(200, dynamic);  c -> memcpy (external)
     frames = {"main": (8, "static"), "a": (100, "static"), "b": (40, "static"), "c": (10, "static"),

@@ -2,7 +2,11 @@
 // The data are made first (outside the counted region); only MotionEstimator::estimate runs
 // between CALLGRIND_START_INSTRUMENTATION-free markers: run under
 //   valgrind --tool=callgrind --toggle-collect='*MotionEstimator*estimate*' ...
-// and divide the total by PAIRS (tools/bench/estimator_instructions.py does this).
+// and divide the total by PAIRS (docs/results.md section 4). On aarch64 the project's qemu plugin
+// counts the same calls between the marker functions stereonav_prof_begin / stereonav_prof_end
+// around each one (tools/profile/qemu_insn_plugin.c; plain functions, no client requests, so
+// they do not disturb callgrind's toggle):
+//   qemu-aarch64 -L /usr/aarch64-linux-gnu -plugin libstereonav_insn.so,out=FILE DRIVER ...
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -13,6 +17,13 @@
 #include "support/driver_args.hpp"
 
 using namespace stereonav;
+
+extern "C" {
+volatile int stereonav_prof_marker = 0;
+// Distinct bodies and noipa, so identical-code folding cannot merge the two into one symbol.
+__attribute__((noinline, noipa)) void stereonav_prof_begin() { stereonav_prof_marker = 1; }
+__attribute__((noinline, noipa)) void stereonav_prof_end() { stereonav_prof_marker = 2; }
+}
 
 int main(int argc, char** argv) {
   // --prior=previous (default: each estimate starts from the last pair's result, a pair of another
@@ -62,10 +73,12 @@ int main(int argc, char** argv) {
   double err_sum = 0;
   for (int k = 0; k < pairs; ++k) {
     const auto& d = data[k];
+    stereonav_prof_begin();
     if (prior == Prior::kTruth)
       est->estimate(d.l0, d.r0, d.l1, d.r1, d.n, *res, &d.sigma, &d.r_c);
     else
       est->estimate(d.l0, d.r0, d.l1, d.r1, d.n, *res);
+    stereonav_prof_end();
     if (!ok(res->status)) {
       ++fails;
       continue;
