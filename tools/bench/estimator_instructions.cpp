@@ -15,15 +15,9 @@
 #include "stereonav/estimation/motion_estimator.hpp"
 #include "support/synthetic_pairs.hpp"
 #include "support/driver_args.hpp"
+#include "support/prof_markers.hpp"  // plain markers: no client requests (see the comment above)
 
 using namespace stereonav;
-
-extern "C" {
-volatile int stereonav_prof_marker = 0;
-// Distinct bodies and noipa, so identical-code folding cannot merge the two into one symbol.
-__attribute__((noinline, noipa)) void stereonav_prof_begin() { stereonav_prof_marker = 1; }
-__attribute__((noinline, noipa)) void stereonav_prof_end() { stereonav_prof_marker = 2; }
-}
 
 int main(int argc, char** argv) {
   // --prior=previous (default: each estimate starts from the last pair's result, a pair of another

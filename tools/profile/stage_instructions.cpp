@@ -9,12 +9,13 @@
 //   stereonav_profile_stages METHOD RANGE_M W PAIRS LANDMARKS STAGE
 //   METHOD fast|paper; STAGE triangulation|ransac|refinement|tracker|filter|estimate
 //
-// Instruction counters key on the markers: under callgrind (the host's, or valgrind for arm64 run
-// under qemu-aarch64) each marker toggles collection (valgrind client request, run with
-// --collect-atstart=no); under qemu-aarch64 the project's plugin (qemu_insn_plugin.c) counts
-// between the markers' entries. Outside valgrind the request is a few no-op instructions. The data are made before the
-// first marker, so only the selected stage is counted. Prints one JSON line (the cycle-counter
-// statistics of every stage in this run, from platform::StageProfile).
+// Instruction counters key on the markers (support/prof_markers.hpp): under callgrind (the host's,
+// or valgrind for arm64 run under qemu-aarch64) each marker toggles collection (valgrind client
+// request, run with --collect-atstart=no); under qemu-aarch64 the project's plugin
+// (qemu_insn_plugin.c) counts between the markers' entries. Outside valgrind the request is a few
+// no-op instructions. The data are made before the first marker, so only the selected stage is
+// counted. Prints one JSON line (the cycle-counter statistics of every stage in this run, from
+// platform::StageProfile).
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -34,26 +35,10 @@
 #define STEREONAV_PROF_CALLGRIND 1
 #endif
 #endif
+#include "support/prof_markers.hpp"  // (with the callgrind toggles when the headers are there)
 
 using namespace stereonav;
 using platform::Stage;
-
-extern "C" {
-volatile int stereonav_prof_marker = 0;
-// Distinct bodies and noipa, so identical-code folding cannot merge the two into one symbol.
-__attribute__((noinline, noipa)) void stereonav_prof_begin() {
-  stereonav_prof_marker = 1;
-#if defined(STEREONAV_PROF_CALLGRIND)
-  CALLGRIND_TOGGLE_COLLECT;
-#endif
-}
-__attribute__((noinline, noipa)) void stereonav_prof_end() {
-#if defined(STEREONAV_PROF_CALLGRIND)
-  CALLGRIND_TOGGLE_COLLECT;
-#endif
-  stereonav_prof_marker = 2;
-}
-}
 
 namespace {
 

@@ -32,25 +32,10 @@
 #define STEREONAV_PROF_CALLGRIND 1
 #endif
 #endif
+#define STEREONAV_PROF_DUMP_PER_REGION 1  // one dump per frame pair: its own instruction count
+#include "support/prof_markers.hpp"
 
 using namespace stereonav;
-
-extern "C" {
-volatile int stereonav_prof_marker = 0;
-__attribute__((noinline, noipa)) void stereonav_prof_begin() {
-  stereonav_prof_marker = 1;
-#if defined(STEREONAV_PROF_CALLGRIND)
-  CALLGRIND_TOGGLE_COLLECT;
-#endif
-}
-__attribute__((noinline, noipa)) void stereonav_prof_end() {
-#if defined(STEREONAV_PROF_CALLGRIND)
-  CALLGRIND_TOGGLE_COLLECT;
-  CALLGRIND_DUMP_STATS;  // one dump per frame pair: its own instruction count
-#endif
-  stereonav_prof_marker = 2;
-}
-}
 
 namespace {
 
