@@ -4,6 +4,7 @@
 set(STEREONAV_CORE_SOURCES
   src/geometry/triangulation.cpp
   src/estimation/motion_estimator.cpp
+  src/estimation/motion_estimator_weights.cpp  # compiled without FP contraction, below
   src/estimation/motion_tracker.cpp
   src/platform/cycles.cpp
   # Packet link and the flight pipeline (issue 9): allocation-free, part of the core.
@@ -17,12 +18,18 @@ set(STEREONAV_CORE_SOURCES
 )
 
 add_library(stereonav_core STATIC ${STEREONAV_CORE_SOURCES})
+# The estimator's four-lane float weight pass rounds the same on every target: no a*b+c fused
+# into one multiply-add (GCC's default where the target has FMA, aarch64 and Cortex-M7), so that
+# the host and the flight build form bit-identical weights (motion_estimator_weights.cpp).
+set(STEREONAV_NO_CONTRACT_SOURCES src/estimation/motion_estimator_weights.cpp)
+set_source_files_properties(${STEREONAV_NO_CONTRACT_SOURCES} PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 # Absolute paths, for test builds that recompile the core with other flags (tests/cpp/noalloc).
 set(STEREONAV_CORE_SOURCES_ABS "")
 foreach(src ${STEREONAV_CORE_SOURCES})
   list(APPEND STEREONAV_CORE_SOURCES_ABS ${CMAKE_CURRENT_SOURCE_DIR}/${src})
 endforeach()
 set(STEREONAV_CORE_SOURCES_ABS ${STEREONAV_CORE_SOURCES_ABS} PARENT_SCOPE)
+set(STEREONAV_NO_CONTRACT_SOURCES_ABS ${CMAKE_CURRENT_SOURCE_DIR}/${STEREONAV_NO_CONTRACT_SOURCES} PARENT_SCOPE)
 add_library(stereonav::core ALIAS stereonav_core)
 target_include_directories(stereonav_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(stereonav_core PUBLIC stereonav_eigen)

@@ -58,6 +58,7 @@ ARGUMENT_BOUNDS = {
     ("src/estimation/motion_estimator.cpp", "count"): ("kMaxLandmarks", "estimate: count > kMaxLandmarks refused"),
     ("src/estimation/motion_estimator.cpp", "stride"): ("kMaxLandmarks", "stride <= count"),
     ("src/estimation/motion_estimator.cpp", "nvalid_"): ("kMaxLandmarks", "nvalid_ <= count (prepare)"),
+    ("src/estimation/motion_estimator_weights.cpp", "nvalid_"): ("kMaxLandmarks", "nvalid_ <= count (prepare)"),
     ("src/estimation/motion_estimator.cpp", "n"): ("kMaxLandmarks", "index lists of valid points (<= nvalid_)"),
     ("src/estimation/motion_estimator.cpp", "n_sample"): ("kMaxSampleSize",
                                                           "the sample size (EstimatorConfig::validate)"),

@@ -42,6 +42,8 @@ gtest_discover_tests(stereonav_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 1
 # counting malloc/new hooks (glibc targets: host and aarch64).
 if(CMAKE_SYSTEM_NAME STREQUAL "Linux" AND NOT STEREONAV_SANITIZE)  # ASan owns malloc there
   add_executable(stereonav_noalloc_test noalloc/noalloc_main.cpp ${STEREONAV_CORE_SOURCES_ABS})
+  # (source properties are per directory: the core's no-contraction file, as flight/ compiles it)
+  set_source_files_properties(${STEREONAV_NO_CONTRACT_SOURCES_ABS} PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
   target_include_directories(stereonav_noalloc_test PRIVATE ${PROJECT_SOURCE_DIR}/flight/include
                              ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(stereonav_noalloc_test PRIVATE stereonav_eigen)

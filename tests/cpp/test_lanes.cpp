@@ -4,6 +4,8 @@
 // independently of the other lane.
 #include <gtest/gtest.h>
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
@@ -233,6 +235,68 @@ TEST(Lanes, CholeskyInverseMatchesEigenAndRefusesWhatIsNotPositiveDefinite) {
       EXPECT_EQ(w[j][1], 0.0);
       EXPECT_FALSE(std::signbit(w[j][1]));
       EXPECT_TRUE(std::isnan(q[j][1]));
+    }
+  }
+}
+
+// The weight passes' four-lane float factor (lanes::inverse_factor_spd3_4, compute_weights) against
+// Eigen's inverse in double, on the estimator's covariance shape with the depth axis theta off the
+// camera's z axis. M in float already carries a rounding of eps_f * (depth variance) in its
+// off-axis entries, which is eps_f * ratio * sin^2(theta) of the lateral variance, so the error is
+// measured whitened (the largest |eigenvalue| of L^T (W_f - W) L with M = L L^T: the relative
+// error of e^T W e in the worst direction e) against 1e-6 + 8 eps_f * ratio * sin^2(theta): ~4e-4 for the debris camera at 80 m (ratio
+// 7e4) and 0.15 rad off axis.
+TEST(Lanes, FourLaneFloatFactorMatchesTheDoubleInverseWithinItsRoundingBound) {
+  Prng rng(43);
+  const double eps_f = std::numeric_limits<float>::epsilon() / 2;
+  double worst_ratio_to_bound = 0.0;
+  for (int trial = 0; trial < 1000; ++trial) {
+    Mat3<double> M[4];
+    double bound[4];
+    lanes::F4 m[6], w[6], q[6];
+    for (int ln = 0; ln < 4; ++ln) {
+      const double theta = rng.uniform(0.0, 0.5), phi = rng.uniform(0.0, 6.283185307179586);
+      const Vec3<double> t(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta));
+      const double lateral = std::pow(10.0, rng.uniform(-8.0, -2.0));
+      const double ratio = std::pow(10.0, rng.uniform(0.0, 6.0));
+      M[ln] = Mat3<double>::Identity() * lateral + t * t.transpose() * (lateral * (ratio - 1.0));
+      bound[ln] = 1e-6 + 8.0 * eps_f * ratio * std::sin(theta) * std::sin(theta);
+      for (int j = 0; j < 6; ++j) m[j][ln] = static_cast<float>(M[ln](kRow[j], kCol[j]));
+    }
+    const lanes::M4 ok = lanes::inverse_factor_spd3_4(m, w, q);
+    for (int ln = 0; ln < 4; ++ln) {
+      if (bound[ln] > 1e-2) continue;  // beyond first order: not the estimator's geometry
+      ASSERT_NE(ok[ln], 0) << trial;
+      Mat3<double> Wf, Q = Mat3<double>::Zero();
+      for (int j = 0; j < 6; ++j) Wf(kRow[j], kCol[j]) = Wf(kCol[j], kRow[j]) = static_cast<double>(w[j][ln]);
+      const int qr[6] = {0, 1, 1, 2, 2, 2}, qc[6] = {0, 0, 1, 0, 1, 2};  // Q's entries 00 10 11 20 21 22
+      for (int j = 0; j < 6; ++j) Q(qr[j], qc[j]) = static_cast<double>(q[j][ln]);
+      const Mat3<double> L = M[ln].llt().matrixL();
+      const Mat3<double> E = L.transpose() * (Wf - M[ln].inverse()) * L;
+      const double err = Eigen::SelfAdjointEigenSolver<Mat3<double>>(0.5 * (E + E.transpose())).eigenvalues().cwiseAbs().maxCoeff();
+      EXPECT_LE(err, bound[ln]) << trial << " lane " << ln;
+      // W = Q^T Q: the metric's factor is the weight's
+      EXPECT_LE((Q.transpose() * Q - Wf).norm(), 1e-6 * Wf.norm()) << trial;
+      worst_ratio_to_bound = std::max(worst_ratio_to_bound, err / bound[ln]);
+    }
+  }
+  std::printf("four-lane float factor: worst error / bound %.2f\n", worst_ratio_to_bound);
+  // Refused lanes (not positive definite, NaN, Inf, zero): W = +0, Q = NaN, the other lanes kept.
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  lanes::F4 m[6], w[6], q[6];
+  const float good[6] = {2.0f, 0.1f, 0.0f, 1.0f, 0.0f, 3.0f};
+  for (int j = 0; j < 6; ++j) m[j] = lanes::splat4(good[j]);
+  m[5][1] = -3.0f;  // lane 1: indefinite
+  m[4][2] = nan;    // lane 2: NaN
+  for (int j = 0; j < 6; ++j) m[j][3] = j == 0 ? inf : 0.0f;  // lane 3: Inf
+  const lanes::M4 ok = lanes::inverse_factor_spd3_4(m, w, q);
+  EXPECT_EQ(lanes::bits4(ok), 0x1u);
+  for (int j = 0; j < 6; ++j) {
+    EXPECT_TRUE(std::isfinite(w[j][0]) && std::isfinite(q[j][0]));
+    for (int ln = 1; ln < 4; ++ln) {
+      EXPECT_EQ(w[j][ln], 0.0f);
+      EXPECT_FALSE(std::signbit(w[j][ln]));
+      EXPECT_TRUE(std::isnan(q[j][ln]));
     }
   }
 }

@@ -20,6 +20,7 @@
 #include "stereonav/geometry/triangulation_lanes.hpp"
 #include "stereonav/math/lanes.hpp"
 #include "stereonav/math/mrp.hpp"
+#include "motion_estimator_internal.hpp"
 
 namespace stereonav {
 
@@ -118,10 +119,8 @@ template <bool WithUu = true, typename T>
   }
 }
 
-/// Row and column of the six distinct entries of a symmetric 3x3 matrix, in the order of
-/// lanes::inverse_factor_spd3's w: 00 01 02 11 12 22.
-constexpr int kSymRow[6] = {0, 0, 0, 1, 1, 2};
-constexpr int kSymCol[6] = {0, 1, 2, 1, 2, 2};
+using estimator_detail::kSymCol;
+using estimator_detail::kSymRow;
 
 /// Every entry of a 3x3 matrix in both lanes.
 template <typename S>
@@ -218,9 +217,7 @@ template <typename S>
   return u0 * u0 + u1 * u1 + u2 * u2;
 }
 
-/// Rows the metric's four-lane passes touch: n rounded up to a multiple of four.
-constexpr std::size_t metric_rows(std::size_t n) { return (n + 3) & ~std::size_t(3); }
-static_assert(cap::kMaxLandmarks % 4 == 0, "the inlier metric reads four rows at a time");
+using estimator_detail::metric_rows;
 
 /// A and A r_c in float, every lane (the metric's model).
 template <typename S>
@@ -430,31 +427,8 @@ Mat3<S> MotionEstimator<S>::lateral_axes(const Mat3<S>& A) const {
   return Mat3<S>(S(0.5) * a1 * a1.transpose() + a2 * a2.transpose());
 }
 
-// W_i = (A Sigma0_i A^T + Sigma1_i)^-1 for every valid point [px^2/m^2], with
-// A Sigma0_i A^T = h0sq_i G + a_i a_i^T / 2, G = lateral_axes(A), a_i = A t0_i (stored in W.a).
-// A point whose covariance is not positive definite gets W = 0 and so can never be an inlier.
-// lw gets the factors of the same W in float for the inlier metric (metric4), zero past nvalid_
-// up to the next multiple of four.
-template <typename S>
-void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Weights& W, MetricWeights& lw) const {
-  typedef lanes::V2<S> V;
-  V Am[3][3], Gm[3][3];  // rows k and k + 1 per iteration, one per lane (math/lanes.hpp)
-  splat3(A, Am);
-  splat3(lateral_axes(A), Gm);
-  // k + 1 < kMaxLandmarks (k is even); for an odd count row k + 1 is the zero padding row of
-  // prepare(), whose W = 0 lands past nvalid_ (no reader) and whose factor is cleared below
-  for (std::size_t k = 0; k < nvalid_; k += 2) {  // nvalid_ <= kMaxLandmarks
-    V t[3], c1[6], av[3], w[6], q[6];
-    for (int r = 0; r < 3; ++r) t[r] = load_pair(cov_.t0[r], k);
-    for (int j = 0; j < 6; ++j) c1[j] = load_pair(cov_.c1[j], k);
-    point_weight_lanes<S>(Am, Gm, load_pair(cov_.h0sq, k), t, c1, av, w, q);
-    for (int r = 0; r < 3; ++r) store_pair(W.a[r], k, av[r]);
-    for (int j = 0; j < 6; ++j) store_pair(W.w[j], k, w[j]);
-    for (int j = 0; j < 6; ++j) lanes::store2f<S>(&lw.l[j][k], q[j]);
-  }
-  for (std::size_t k = nvalid_; k < metric_rows(nvalid_) && k < cap::kMaxLandmarks; ++k)
-    for (int j = 0; j < 6; ++j) lw.l[j][k] = 0.0f;
-}
+// compute_weights (the weights of every valid row, four rows per instruction in float) is in
+// motion_estimator_weights.cpp, compiled without contraction into fused multiply-adds.
 
 // Weighted Gauss-Newton system over the listed points. Parametrisation of a step:
 // A <- exp(-[dtheta x]) A and r_c <- r_c + A^T du, so that e <- e - [q x] dtheta + du with

@@ -91,6 +91,42 @@ inline F4 splat4(float x) { return F4{x, x, x, x}; }
 /// a where the mask is set, b elsewhere.
 inline F4 blend4(M4 mask, F4 a, F4 b) { return (F4)(((M4)a & mask) | ((M4)b & ~mask)); }
 
+/// Lane-wise square root of four floats, correctly rounded (sqrtps on SSE, fsqrt on NEON).
+inline F4 sqrt4(F4 x) {
+#if defined(__SSE2__)
+  return (F4)_mm_sqrt_ps((__m128)x);
+#elif defined(__aarch64__)
+  return (F4)vsqrtq_f32((float32x4_t)x);
+#else
+  return F4{std::sqrt(x[0]), std::sqrt(x[1]), std::sqrt(x[2]), std::sqrt(x[3])};
+#endif
+}
+
+/// Four consecutive values of S (float or double) as four floats (round to nearest), and back.
+template <typename S>
+inline F4 load4f(const S* src) {
+  if constexpr (sizeof(S) == 4) {
+    F4 v;
+    __builtin_memcpy(&v, src, sizeof v);
+    return v;
+  } else {
+    typedef double D4 __attribute__((vector_size(32)));
+    D4 d;
+    __builtin_memcpy(&d, src, sizeof d);
+    return __builtin_convertvector(d, F4);
+  }
+}
+template <typename S>
+inline void store4f(S* dst, F4 x) {
+  if constexpr (sizeof(S) == 4) {
+    __builtin_memcpy(dst, &x, sizeof x);
+  } else {
+    typedef double D4 __attribute__((vector_size(32)));
+    const D4 d = __builtin_convertvector(x, D4);
+    __builtin_memcpy(dst, &d, sizeof d);
+  }
+}
+
 /// Lanes 0..n-1 set (n <= 4).
 inline M4 first_lanes4(std::size_t n) {
   const M4 lane = M4{0, 1, 2, 3};
@@ -179,6 +215,48 @@ inline M2<S> inverse_factor_spd3(const V2<S> (&m)[6], V2<S> (&w)[6], V2<S> (&q)[
     for (int j = 0; j < 6; ++j) {
       w[j] = select<S>(ok, w[j]);
       q[j] = (V)(((M)q[j] & ok) | ((M)nan & ~ok));
+    }
+  }
+  return ok;
+}
+
+/// inverse_factor_spd3 on four lanes of float (the weight passes of compute_weights): the same
+/// operations, four rows per instruction. A lane that fails gets W = +0 and Q = NaN.
+inline M4 inverse_factor_spd3_4(const F4 (&m)[6], F4 (&w)[6], F4 (&q)[6]) {
+  const F4 one = splat4(1.0f), zero = splat4(0.0f);
+  const F4 r00 = sqrt4(m[0]);
+  const F4 q00 = one / r00;
+  const F4 r10 = m[1] * q00, r20 = m[2] * q00;
+  const F4 t11 = m[3] - r10 * r10;
+  const F4 r11 = sqrt4(t11);
+  const F4 q11 = one / r11;
+  const F4 r21 = (m[4] - r20 * r10) * q11;
+  const F4 t22 = m[5] - r20 * r20 - r21 * r21;
+  const F4 r22 = sqrt4(t22);
+  const F4 q22 = one / r22;
+  const F4 q10 = -(r10 * q00) * q11;
+  const F4 q21 = -(r21 * q11) * q22;
+  const F4 q20 = -(r20 * q00 + r21 * q10) * q22;
+  w[0] = q00 * q00 + q10 * q10 + q20 * q20;
+  w[1] = q10 * q11 + q20 * q21;
+  w[2] = q20 * q22;
+  w[3] = q11 * q11 + q21 * q21;
+  w[4] = q21 * q22;
+  w[5] = q22 * q22;
+  q[0] = q00;
+  q[1] = q10;
+  q[2] = q11;
+  q[3] = q20;
+  q[4] = q21;
+  q[5] = q22;
+  const F4 all = ((m[0] + m[1]) + (m[2] + m[3]) + (m[4] + m[5])) + ((w[0] + w[1]) + (w[2] + w[3]) + (w[4] + w[5])) +
+                 (q10 + q20 + q21);
+  const M4 ok = (M4)(m[0] > zero) & (M4)(t11 > zero) & (M4)(t22 > zero) & (M4)((all - all) == zero);
+  if (bits4(ok) != 0xFu) {
+    const F4 nan = splat4(std::numeric_limits<float>::quiet_NaN());
+    for (int j = 0; j < 6; ++j) {
+      w[j] = (F4)((M4)w[j] & ok);
+      q[j] = blend4(ok, q[j], nan);
     }
   }
   return ok;
