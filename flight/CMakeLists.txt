@@ -23,6 +23,14 @@ add_library(stereonav_core STATIC ${STEREONAV_CORE_SOURCES})
 # the host and the flight build form bit-identical weights (motion_estimator_weights.cpp).
 set(STEREONAV_NO_CONTRACT_SOURCES src/estimation/motion_estimator_weights.cpp)
 set_source_files_properties(${STEREONAV_NO_CONTRACT_SOURCES} PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# The estimator's per-row passes are loops of 20-40 iterations over a short body: unrolled, they
+# lose most of their loop overhead (x86-64: -3 % of the call's instructions, docs/results.md
+# section 4). Unrolling does not reorder floating-point operations, so the results are bit for
+# bit the same. Not on the bare-metal build, which is optimised for size.
+if(NOT STEREONAV_BARE_METAL)
+  set_property(SOURCE src/estimation/motion_estimator.cpp ${STEREONAV_NO_CONTRACT_SOURCES}
+               APPEND PROPERTY COMPILE_OPTIONS -funroll-loops)
+endif()
 # Absolute paths, for test builds that recompile the core with other flags (tests/cpp/noalloc).
 set(STEREONAV_CORE_SOURCES_ABS "")
 foreach(src ${STEREONAV_CORE_SOURCES})
