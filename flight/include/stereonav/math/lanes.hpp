@@ -165,30 +165,32 @@ inline bool all(M2<S> m) {
   return (m[0] & m[1]) != 0;
 }
 
-/// Lane-wise inverse of a symmetric positive-definite 3x3 matrix M (six distinct entries 00 01 02
-/// 11 12 22) through its Cholesky factor: M = R R^T (R lower), Q = R^-1 (lower) and W = M^-1 =
-/// Q^T Q. w: W's six distinct entries (00 01 02 11 12 22); q: Q's entries (00 10 11 20 21 22),
-/// so that e^T W e = |Q e|^2, a sum of squares (the inlier metric: no cancellation along the
-/// depth axis, whose weight is ~1e-5 of the lateral one at 80 m). Three divisions, no adjugate:
-/// at the estimator's condition numbers (1e5) the factor loses ~eps * kappa^(1/2) where the
-/// cofactors lose ~eps * kappa. A lane whose M is not positive definite (a pivot not > 0) or not
-/// finite gets W = +0 and Q = NaN, so that it carries no weight in a fit and its metric is NaN
-/// (never an inlier); the mask says which lanes passed. (Lanes that fail may divide by zero or
-/// take the root of a negative number: no trap, IEEE default, and they are overwritten.)
-template <typename S>
-inline M2<S> inverse_factor_spd3(const V2<S> (&m)[6], V2<S> (&w)[6], V2<S> (&q)[6]) {
-  typedef V2<S> V;
-  typedef M2<S> M;
-  const V one = splat(S(1)), zero = splat(S(0));
-  const V r00 = sqrt<S>(m[0]);
+namespace detail {
+inline V2<double> vsqrt(V2<double> x) { return sqrt<double>(x); }
+inline V2<float> vsqrt(V2<float> x) { return sqrt<float>(x); }
+inline F4 vsqrt(F4 x) { return sqrt4(x); }
+inline bool all_set(M2<double> m) { return all<double>(m); }
+inline bool all_set(M2<float> m) { return all<float>(m); }
+inline bool all_set(M4 m) { return bits4(m) == 0xFu; }
+template <typename V, typename S>
+inline V bcast(S x) {
+  V v = {};
+  return v + x;  // every lane x (0 + x is x for the constants used here: 1, 0, NaN)
+}
+
+/// inverse_factor_spd3 for any lane type V (two lanes of S, four floats) with mask type M.
+template <typename V, typename M, typename S>
+inline M inverse_factor_spd3_v(const V (&m)[6], V (&w)[6], V (&q)[6]) {
+  const V one = bcast<V>(S(1)), zero = bcast<V>(S(0));
+  const V r00 = vsqrt(m[0]);
   const V q00 = one / r00;
   const V r10 = m[1] * q00, r20 = m[2] * q00;
   const V t11 = m[3] - r10 * r10;
-  const V r11 = sqrt<S>(t11);
+  const V r11 = vsqrt(t11);
   const V q11 = one / r11;
   const V r21 = (m[4] - r20 * r10) * q11;
   const V t22 = m[5] - r20 * r20 - r21 * r21;
-  const V r22 = sqrt<S>(t22);
+  const V r22 = vsqrt(t22);
   const V q22 = one / r22;
   const V q10 = -(r10 * q00) * q11;
   const V q21 = -(r21 * q11) * q22;
@@ -207,59 +209,39 @@ inline M2<S> inverse_factor_spd3(const V2<S> (&m)[6], V2<S> (&w)[6], V2<S> (&q)[
   q[5] = q22;
   // one finiteness test of the sum of every input and output entry: a NaN or an infinity in any
   // of them makes the sum NaN or infinite (a sum of finite entries that overflowed is refused too)
-  M ok = greater<S>(m[0], zero) & greater<S>(t11, zero) & greater<S>(t22, zero) &
-         finite<S>(((m[0] + m[1]) + (m[2] + m[3]) + (m[4] + m[5])) + ((w[0] + w[1]) + (w[2] + w[3]) + (w[4] + w[5])) +
-                   (q10 + q20 + q21));
-  if (!all<S>(ok)) {
-    const V nan = splat(std::numeric_limits<S>::quiet_NaN());
+  const V all = ((m[0] + m[1]) + (m[2] + m[3]) + (m[4] + m[5])) + ((w[0] + w[1]) + (w[2] + w[3]) + (w[4] + w[5])) +
+                (q10 + q20 + q21);
+  const M ok = (M)(m[0] > zero) & (M)(t11 > zero) & (M)(t22 > zero) & (M)((all - all) == zero);
+  if (!all_set(ok)) {
+    const V nan = bcast<V>(std::numeric_limits<S>::quiet_NaN());
     for (int j = 0; j < 6; ++j) {
-      w[j] = select<S>(ok, w[j]);
+      w[j] = (V)((M)w[j] & ok);
       q[j] = (V)(((M)q[j] & ok) | ((M)nan & ~ok));
     }
   }
   return ok;
 }
+}  // namespace detail
 
-/// inverse_factor_spd3 on four lanes of float (the weight passes of compute_weights): the same
+/// Lane-wise inverse of a symmetric positive-definite 3x3 matrix M (six distinct entries 00 01 02
+/// 11 12 22) through its Cholesky factor: M = R R^T (R lower), Q = R^-1 (lower) and W = M^-1 =
+/// Q^T Q. w: W's six distinct entries (00 01 02 11 12 22); q: Q's entries (00 10 11 20 21 22),
+/// so that e^T W e = |Q e|^2, a sum of squares (the inlier metric: no cancellation along the
+/// depth axis, whose weight is ~1e-5 of the lateral one at 80 m). Three divisions, no adjugate:
+/// at the estimator's condition numbers (1e5) the factor loses ~eps * kappa^(1/2) where the
+/// cofactors lose ~eps * kappa. A lane whose M is not positive definite (a pivot not > 0) or not
+/// finite gets W = +0 and Q = NaN, so that it carries no weight in a fit and its metric is NaN
+/// (never an inlier); the mask says which lanes passed. (Lanes that fail may divide by zero or
+/// take the root of a negative number: no trap, IEEE default, and they are overwritten.)
+template <typename S>
+inline M2<S> inverse_factor_spd3(const V2<S> (&m)[6], V2<S> (&w)[6], V2<S> (&q)[6]) {
+  return detail::inverse_factor_spd3_v<V2<S>, M2<S>, S>(m, w, q);
+}
+
+/// inverse_factor_spd3 on four lanes of float (the weight pass of compute_weights): the same
 /// operations, four rows per instruction. A lane that fails gets W = +0 and Q = NaN.
 inline M4 inverse_factor_spd3_4(const F4 (&m)[6], F4 (&w)[6], F4 (&q)[6]) {
-  const F4 one = splat4(1.0f), zero = splat4(0.0f);
-  const F4 r00 = sqrt4(m[0]);
-  const F4 q00 = one / r00;
-  const F4 r10 = m[1] * q00, r20 = m[2] * q00;
-  const F4 t11 = m[3] - r10 * r10;
-  const F4 r11 = sqrt4(t11);
-  const F4 q11 = one / r11;
-  const F4 r21 = (m[4] - r20 * r10) * q11;
-  const F4 t22 = m[5] - r20 * r20 - r21 * r21;
-  const F4 r22 = sqrt4(t22);
-  const F4 q22 = one / r22;
-  const F4 q10 = -(r10 * q00) * q11;
-  const F4 q21 = -(r21 * q11) * q22;
-  const F4 q20 = -(r20 * q00 + r21 * q10) * q22;
-  w[0] = q00 * q00 + q10 * q10 + q20 * q20;
-  w[1] = q10 * q11 + q20 * q21;
-  w[2] = q20 * q22;
-  w[3] = q11 * q11 + q21 * q21;
-  w[4] = q21 * q22;
-  w[5] = q22 * q22;
-  q[0] = q00;
-  q[1] = q10;
-  q[2] = q11;
-  q[3] = q20;
-  q[4] = q21;
-  q[5] = q22;
-  const F4 all = ((m[0] + m[1]) + (m[2] + m[3]) + (m[4] + m[5])) + ((w[0] + w[1]) + (w[2] + w[3]) + (w[4] + w[5])) +
-                 (q10 + q20 + q21);
-  const M4 ok = (M4)(m[0] > zero) & (M4)(t11 > zero) & (M4)(t22 > zero) & (M4)((all - all) == zero);
-  if (bits4(ok) != 0xFu) {
-    const F4 nan = splat4(std::numeric_limits<float>::quiet_NaN());
-    for (int j = 0; j < 6; ++j) {
-      w[j] = (F4)((M4)w[j] & ok);
-      q[j] = blend4(ok, q[j], nan);
-    }
-  }
-  return ok;
+  return detail::inverse_factor_spd3_v<F4, M4, float>(m, w, q);
 }
 
 }  // namespace lanes
