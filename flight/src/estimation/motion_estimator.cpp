@@ -129,8 +129,9 @@ template <typename S>
     for (int c = 0; c < 3; ++c) out[r][c] = lanes::splat(M(r, c));
 }
 
-/// One point's weight W = (h0sq G + a a^T / 2 + Sigma1)^-1 = (A Sigma0 A^T + Sigma1)^-1
-/// (compute_weights), for two points at once (lane 0: ta, Ca; lane 1: tb, Cb): a = A t0 and the
+/// One point's weight W = (h0sq G + a a^T / 2 + Sigma1)^-1 = (A Sigma0 A^T + Sigma1)^-1 in the
+/// estimator's precision (the profile refinement's re-forming; compute_weights forms the same in
+/// float, four rows at a time, motion_estimator_weights.cpp), for two points at once (lane 0: ta, Ca; lane 1: tb, Cb): a = A t0 and the
 /// six distinct entries w of W, W = 0 in a lane whose matrix is not positive definite, and the
 /// inlier metric's factor q of the same W (lanes::inverse_factor_spd3: NaN in such a lane). Am,
 /// Gm: A and G = lateral_axes(A) in both lanes.
@@ -151,13 +152,7 @@ template <typename S>
   return lanes::inverse_factor_spd3<S>(m, w, q);
 }
 
-/// Two adjacent rows k, k + 1 of a structure-of-arrays column, one per lane (and back).
-template <typename S>
-[[gnu::always_inline]] inline lanes::V2<S> load_pair(const S* column, std::size_t k) {
-  lanes::V2<S> v;
-  __builtin_memcpy(&v, column + k, sizeof v);
-  return v;
-}
+/// Two adjacent rows k, k + 1 of a structure-of-arrays column from the two lanes.
 template <typename S>
 [[gnu::always_inline]] inline void store_pair(S* column, std::size_t k, lanes::V2<S> v) {
   __builtin_memcpy(column + k, &v, sizeof v);
