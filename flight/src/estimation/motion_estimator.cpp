@@ -129,41 +129,10 @@ template <typename S>
     for (int c = 0; c < 3; ++c) out[r][c] = lanes::splat(M(r, c));
 }
 
-/// One point's weight W = (h0sq G + a a^T / 2 + Sigma1)^-1 = (A Sigma0 A^T + Sigma1)^-1 in the
-/// estimator's precision (the profile refinement's re-forming; compute_weights forms the same in
-/// float, four rows at a time, motion_estimator_weights.cpp), for two points at once (lane 0: ta, Ca; lane 1: tb, Cb): a = A t0 and the
-/// six distinct entries w of W, W = 0 in a lane whose matrix is not positive definite, and the
-/// inlier metric's factor q of the same W (lanes::inverse_factor_spd3: NaN in such a lane). Am,
-/// Gm: A and G = lateral_axes(A) in both lanes.
-template <typename S>
-[[gnu::always_inline]] inline lanes::M2<S> point_weight_lanes(const lanes::V2<S> (&Am)[3][3], const lanes::V2<S> (&Gm)[3][3],
-                                                      lanes::V2<S> h0, const lanes::V2<S> (&t)[3],
-                                                      const lanes::V2<S> (&c1)[6], lanes::V2<S> (&av)[3],
-                                                      lanes::V2<S> (&w)[6], lanes::V2<S> (&q)[6]) {
-  typedef lanes::V2<S> V;
-  for (int r = 0; r < 3; ++r) av[r] = Am[r][0] * t[0] + Am[r][1] * t[1] + Am[r][2] * t[2];
-  const V half = lanes::splat(S(0.5));
-  const V ha[3] = {half * av[0], half * av[1], half * av[2]};
-  V m[6];
-  for (int j = 0; j < 6; ++j) {
-    const int r = kSymRow[j], c = kSymCol[j];
-    m[j] = h0 * Gm[r][c] + ha[r] * av[c] + c1[j];
-  }
-  return lanes::inverse_factor_spd3<S>(m, w, q);
-}
-
 /// Two adjacent rows k, k + 1 of a structure-of-arrays column from the two lanes.
 template <typename S>
 [[gnu::always_inline]] inline void store_pair(S* column, std::size_t k, lanes::V2<S> v) {
   __builtin_memcpy(column + k, &v, sizeof v);
-}
-
-/// Lane ln of (av, w) into row i of a weight set.
-template <typename S, typename Weights>
-[[gnu::always_inline]] inline void store_weight_lane(const lanes::V2<S> (&av)[3], const lanes::V2<S> (&w)[6], int ln,
-                                                     Weights& W, std::size_t i) {
-  for (int r = 0; r < 3; ++r) W.a[r][i] = av[r][ln];
-  for (int j = 0; j < 6; ++j) W.w[j][i] = w[j][ln];
 }
 
 /// The six distinct entries of rows i0 and i1 of a weight set, one row per lane.
@@ -338,12 +307,12 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
       p1_[n](r) = t.f1.r[r][ln];
       mp_.p0[r][n] = static_cast<float>(t.f0.r[r][ln]);  // the inlier metric's float copy
       mp_.p1[r][n] = static_cast<float>(t.f1.r[r][ln]);
-      cov_.t0[r][n] = t.f0.t[r][ln];
+      cov_.t0[r][n] = static_cast<float>(t.f0.t[r][ln]);
       t1_[n](r) = t.f1.t[r][ln];
     }
-    cov_.h0sq[n] = t.f0.hsq[ln];
+    cov_.h0sq[n] = static_cast<float>(t.f0.hsq[ln]);
     h1sq_[n] = t.f1.hsq[ln];
-    for (int e = 0; e < 6; ++e) cov_.c1[e][n] = t.c1[e][ln];
+    for (int e = 0; e < 6; ++e) cov_.c1[e][n] = static_cast<float>(t.c1[e][ln]);
     valid_idx_[n] = static_cast<std::uint32_t>(i);
   };
   // Rows a, b at nvalid_, nvalid_ + 1 (two adjacent rows of each column per store)
@@ -356,13 +325,13 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
       p1_[n + 1](r) = t.f1.r[r][1];
       lanes::store2f<S>(&mp_.p0[r][n], t.f0.r[r]);
       lanes::store2f<S>(&mp_.p1[r][n], t.f1.r[r]);
-      store_pair(cov_.t0[r], n, t.f0.t[r]);
+      lanes::store2f<S>(&cov_.t0[r][n], t.f0.t[r]);
       t1_[n](r) = t.f1.t[r][0];
       t1_[n + 1](r) = t.f1.t[r][1];
     }
-    store_pair(cov_.h0sq, n, t.f0.hsq);
+    lanes::store2f<S>(&cov_.h0sq[n], t.f0.hsq);
     store_pair(h1sq_, n, t.f1.hsq);
-    for (int e = 0; e < 6; ++e) store_pair(cov_.c1[e], n, t.c1[e]);
+    for (int e = 0; e < 6; ++e) lanes::store2f<S>(&cov_.c1[e][n], t.c1[e]);
     valid_idx_[n] = static_cast<std::uint32_t>(a);
     valid_idx_[n + 1] = static_cast<std::uint32_t>(b);
   };
@@ -408,9 +377,9 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
     for (int r = 0; r < 3; ++r) mp_.p0[r][k] = mp_.p1[r][k] = 0.0f;
     // and the covariances' padding row (compute_weights reads rows in pairs): zero, which is not
     // positive definite, so its weight is W = 0 and its metric factor NaN
-    for (int r = 0; r < 3; ++r) cov_.t0[r][k] = S(0);
-    cov_.h0sq[k] = S(0);
-    for (int j = 0; j < 6; ++j) cov_.c1[j][k] = S(0);
+    for (int r = 0; r < 3; ++r) cov_.t0[r][k] = 0.0f;
+    cov_.h0sq[k] = 0.0f;
+    for (int j = 0; j < 6; ++j) cov_.c1[j][k] = 0.0f;
   }
 }
 
@@ -679,11 +648,13 @@ bool MotionEstimator<S>::gauss_newton(Model& m, const Weights& W, const std::uin
 // d(e^T M^-1 e)/d dtheta = 2 (lever x y + z x y) (dM = S0 [dtheta x] - [dtheta x] S0). Without the
 // second term the iteration converges to the fixed point of re-weighting, which is not the minimum:
 // at 40 m its rotation error median was 1.3x the Cramer-Rao bound against 0.9x (docs/results.md §4).
-// The normal matrix is the Gauss-Newton one (J^T M^-1 J). W and a (out) hold the weights of the
-// last linearisation (one step before the result, or at the result when its last step was
-// rejected; a point whose M is not positive definite gets
-// W = 0, as in compute_weights). The last step is taken without a new linearisation, so its
-// descent is not checked (docs/results.md section 4).
+// The normal matrix is the Gauss-Newton one (J^T M^-1 J). Each linearisation re-forms the weights
+// of every row with compute_weights (float, four rows per instruction: cheaper per row than the
+// inliers' weights formed one pair at a time in double, and it leaves the next round's inlier
+// metric at the latest model too). W, a and lw (out) hold the weights of the last linearisation
+// (one step before the result, or at the result when its last step was rejected; a point whose M
+// is not positive definite gets W = 0). The last step is taken without a new linearisation, so
+// its descent is not checked (docs/results.md section 4).
 template <typename S>
 bool MotionEstimator<S>::profile_gauss_newton(Model& m, Weights& W, MetricWeights& lw,
                                               bool weights_at_m, const std::uint32_t* idx, std::size_t n, std::uint32_t steps,
@@ -692,8 +663,8 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Weights& W, MetricWeight
   const Vec3<S> pivot = centroid_t1(idx, n);
   const S tol = S(1e-4) * cfg_.pixel_sigma_px * cfg_.pixel_sigma_px;
   const std::uint32_t lins = steps < 1 ? 1u : steps;
-  // One pass over the points at the model `at` with the weights W, a (re-formed there first when
-  // `reform`): the step's normal matrix h, the gradient and the cost; the reported normal matrix f
+  // One pass over the points at the model `at` with the weights W, a (formed at `at`): the step's
+  // normal matrix h, the gradient and the cost; the reported normal matrix f
   // (the fused lever) only when WithF. f is needed from one linearisation only, the one whose
   // H_out is returned, so the passes that cannot be that one skip it (two of the five 3x3 lever
   // products per point).
@@ -702,10 +673,8 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Weights& W, MetricWeight
     Vec3<S> gt = Vec3<S>::Zero(), gu = Vec3<S>::Zero();
     S cost = S(0);
   };
-  auto point_pass = [&](auto with_f, const Model& at, auto reform_c) {
-    constexpr bool reform = decltype(reform_c)::value;  // (a compile-time choice: no branch per point)
-    // Two points per iteration, one per lane (math/lanes.hpp); all sums are local (not
-    // references: W and a are written in the loop).
+  auto point_pass = [&](auto with_f, const Model& at) {
+    // Two points per iteration, one per lane (math/lanes.hpp).
     typedef lanes::V2<S> V;
     typedef lanes::V2<double> VD;
     V Am[3][3], Gm[3][3], rc[3], pv[3];
@@ -725,25 +694,10 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Weights& W, MetricWeight
       for (int r = 0; r < 3; ++r) {
         p0[r] = V{p0_[i0](r), p0_[i1](r)};
         p1[r] = V{p1_[i0](r), p1_[i1](r)};
+        av[r] = V{W.a[r][i0], W.a[r][i1]};
       }
-      const V h0 = V{cov_.h0sq[i0], cov_.h0sq[i1]};
-      if constexpr (reform) {  // a = A t0, W = (h0sq G + a a^T / 2 + Sigma1)^-1 (point_weight)
-        V q[6], t[3], c1[6];  // and the inlier metric's factor of the same W, for the next round's classification
-        for (int r = 0; r < 3; ++r) t[r] = V{cov_.t0[r][i0], cov_.t0[r][i1]};
-        for (int j = 0; j < 6; ++j) c1[j] = V{cov_.c1[j][i0], cov_.c1[j][i1]};
-        point_weight_lanes<S>(Am, Gm, h0, t, c1, av, w, q);
-        store_weight_lane<S>(av, w, 0, W, i0);
-        if (two) store_weight_lane<S>(av, w, 1, W, i1);
-        for (int j = 0; j < 6; ++j) {
-          float qf[2];
-          lanes::store2f<S>(qf, q[j]);  // both lanes in one conversion
-          lw.l[j][i0] = qf[0];
-          if (two) lw.l[j][i1] = qf[1];
-        }
-      } else {
-        for (int r = 0; r < 3; ++r) av[r] = V{W.a[r][i0], W.a[r][i1]};
-        load_weight_lanes<S>(W, i0, i1, w);
-      }
+      const V h0 = V{S(cov_.h0sq[i0]), S(cov_.h0sq[i1])};
+      load_weight_lanes<S>(W, i0, i1, w);
       if (!two)  // an odd count: the second lane repeats the first point with W = +0 (cleared, not multiplied: 0 * Inf)
         for (int j = 0; j < 6; ++j) w[j] = lanes::select<S>(lanes::M2<S>{-1, 0}, w[j]);
       V q[3], e[3], y[3], s0y[3], l[3];
@@ -789,21 +743,19 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Weights& W, MetricWeight
     return r;
   };
   // The reported normal matrix of a linearisation at `at` whose pass skipped it (the same
-  // operations on the same weights: bit for bit, unless the weights are re-formed here).
+  // operations on the same weights: bit for bit, unless the weights are formed here).
   auto fused_normal = [&](const Model& at, bool reform) {
-    return reform ? point_pass(std::true_type{}, at, std::true_type{}).f.matrix()
-                  : point_pass(std::true_type{}, at, std::false_type{}).f.matrix();
+    if (reform) compute_weights(at.A, W, lw);
+    return point_pass(std::true_type{}, at).f.matrix();
   };
   S cost_prev = S(3.0e38);
   Model prev = m;
   for (std::uint32_t it = 0; it < lins; ++it) {  // one linearisation per step (steps <= kMaxRefineIterations)
     const bool fresh = it == 0 && weights_at_m;  // the caller's W and a are at m: no re-forming
     const bool last = it + 1 == lins;
-    // (four instances: with or without the reported matrix f, with or without re-forming)
-    const Pass p = last ? (fresh ? point_pass(std::true_type{}, m, std::false_type{})
-                                 : point_pass(std::true_type{}, m, std::true_type{}))
-                        : (fresh ? point_pass(std::false_type{}, m, std::false_type{})
-                                 : point_pass(std::false_type{}, m, std::true_type{}));
+    // (two instances: with or without the reported matrix f)
+    if (!fresh) compute_weights(m.A, W, lw);  // the weights at m (every row: the next round's metric too)
+    const Pass p = last ? point_pass(std::true_type{}, m) : point_pass(std::false_type{}, m);
     const S cost = p.cost;
     if (it > 0 && cost > cost_prev) {  // the last step did not descend: back to the previous iterate
       m = prev;
@@ -1032,10 +984,10 @@ bool MotionEstimator<S>::rigid_sample(const std::uint32_t* sample, std::size_t n
       typedef lanes::V2<S> V;
       const V pa[3] = {V{p0_[a](0), p1_[a](0)}, V{p0_[a](1), p1_[a](1)}, V{p0_[a](2), p1_[a](2)}};
       const V pb[3] = {V{p0_[b](0), p1_[b](0)}, V{p0_[b](1), p1_[b](1)}, V{p0_[b](2), p1_[b](2)}};
-      const V ta[3] = {V{cov_.t0[0][a], t1_[a](0)}, V{cov_.t0[1][a], t1_[a](1)}, V{cov_.t0[2][a], t1_[a](2)}};
-      const V tb[3] = {V{cov_.t0[0][b], t1_[b](0)}, V{cov_.t0[1][b], t1_[b](1)}, V{cov_.t0[2][b], t1_[b](2)}};
-      const Distance2Moments<V> m = distance2_moments_of<S, V>(pa, pb, ta, tb, V{cov_.h0sq[a], h1sq_[a]},
-                                                               V{cov_.h0sq[b], h1sq_[b]}, lanes::splat(sigma2));
+      const V ta[3] = {V{S(cov_.t0[0][a]), t1_[a](0)}, V{S(cov_.t0[1][a]), t1_[a](1)}, V{S(cov_.t0[2][a]), t1_[a](2)}};
+      const V tb[3] = {V{S(cov_.t0[0][b]), t1_[b](0)}, V{S(cov_.t0[1][b]), t1_[b](1)}, V{S(cov_.t0[2][b]), t1_[b](2)}};
+      const Distance2Moments<V> m = distance2_moments_of<S, V>(pa, pb, ta, tb, V{S(cov_.h0sq[a]), h1sq_[a]},
+                                                               V{S(cov_.h0sq[b]), h1sq_[b]}, lanes::splat(sigma2));
       if (!distances_agree(m.d2[0], m.var[0], m.d2[1], m.var[1], k)) return false;
     }
   }
@@ -1325,7 +1277,7 @@ typename MotionEstimator<S>::ReportSums MotionEstimator<S>::report_sums(const Mo
     const V y2 = w[2] * e[0] + w[4] * e[1] + w[5] * e[2];
     r2 += keep(e[0] * y0 + e[1] * y1 + e[2] * y2);
     for (int r = 0; r < 3; ++r) c1[r] += keep(p1[r]);
-    for (int j = 0; j < 6; ++j) cc[j] += keep(V{cov_.c1[j][i0], cov_.c1[j][i1]});
+    for (int j = 0; j < 6; ++j) cc[j] += keep(V{S(cov_.c1[j][i0]), S(cov_.c1[j][i1])});
   };
   std::size_t k = 0;
   for (; k + 1 < n; k += 2) rows(idx[k], idx[k + 1], std::false_type{});  // n <= kMaxLandmarks
@@ -1479,11 +1431,10 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   // With the bundle adjustment to follow, one weighted round is enough to start it.
   const bool bundle = cfg_.method == EstimatorMethod::kFast && cfg_.refinement == Refinement::kBundle;
   const int rounds = bundle ? 1 : kRefineRounds;
-  // The profile refinement re-forms the weights of its points at every step itself; a later round
-  // re-classifies every row with the metric factors of the round-0 weights (lw_exact_: the
-  // refinement moves the rotation by a fraction of a degree from there, which moves no outlier
-  // across the threshold; measured on section 1's study of docs/results.md, the re-formed
-  // factors changed no figure beyond its third digit and cost 3.5 k instructions per pair).
+  // The profile refinement forms the weights of every row at each of its linearisations itself; a
+  // later round re-classifies every row with the metric factors of the last one (lw_exact_: one
+  // step before the result, a fraction of a sigma from it once converged; not re-formed at the
+  // result, which would cost a weight pass per round and moves no outlier across the threshold).
   const bool profile = cfg_.method == EstimatorMethod::kFast && cfg_.refinement == Refinement::kProfile;
   bool weights_at_m = false;
   for (int round = 0; round < rounds; ++round) {

@@ -159,11 +159,13 @@ class MotionEstimator {
   };
   /// The rows' covariances (unit pixel noise) in the same layout, filled by prepare(): Sigma0 in
   /// factored form, h0sq diag(0, 1/2, 1) + t0 t0^T / 2 (stereo_covariance.hpp), and Sigma1's six
-  /// distinct entries (00 01 02 11 12 22) [m^2/px^2]. The row past an odd count is zero.
+  /// distinct entries (00 01 02 11 12 22) [m^2/px^2]. The rows past nvalid_ up to the next
+  /// multiple of four are zero. In float in both builds: the weight pass (compute_weights) forms
+  /// W in float from them, four rows per load.
   struct RowCovariances {
-    alignas(16) S t0[3][cap::kMaxLandmarks];
-    alignas(16) S h0sq[cap::kMaxLandmarks];
-    alignas(16) S c1[6][cap::kMaxLandmarks];
+    alignas(16) float t0[3][cap::kMaxLandmarks];
+    alignas(16) float h0sq[cap::kMaxLandmarks];
+    alignas(16) float c1[6][cap::kMaxLandmarks];
   };
   /// The points in the same layout (p0, p1 [m], float): the metric's copy, filled by prepare().
   struct MetricPoints {
