@@ -139,7 +139,7 @@ template <typename S>
 template <typename S, typename Weights>
 [[gnu::always_inline]] inline void load_weight_lanes(const Weights& W, std::size_t i0, std::size_t i1,
                                                      lanes::V2<S> (&w)[6]) {
-  for (int j = 0; j < 6; ++j) w[j] = lanes::V2<S>{W.w[j][i0], W.w[j][i1]};
+  for (int j = 0; j < 6; ++j) w[j] = lanes::V2<S>{S(W.w[j][i0]), S(W.w[j][i1])};
 }
 
 /// d^2 = e^T W e of two points (one per lane), e = p1 - A p0 + A r_c, w the six distinct entries
@@ -465,7 +465,8 @@ S MotionEstimator<S>::cost_of(const Model& m, const Weights& W, const std::uint3
   for (std::size_t k = 0; k < n; ++k) {  // n <= kMaxLandmarks
     const std::uint32_t i = idx[k];
     const Vec3<S> e = p1_[i] - m.A * (p0_[i] - m.r_c);
-    const S w00 = W.w[0][i], w01 = W.w[1][i], w02 = W.w[2][i], w11 = W.w[3][i], w12 = W.w[4][i], w22 = W.w[5][i];
+    const S w00 = S(W.w[0][i]), w01 = S(W.w[1][i]), w02 = S(W.w[2][i]), w11 = S(W.w[3][i]), w12 = S(W.w[4][i]),
+            w22 = S(W.w[5][i]);
     const Vec3<S> y(w00 * e(0) + w01 * e(1) + w02 * e(2), w01 * e(0) + w11 * e(1) + w12 * e(2),
                     w02 * e(0) + w12 * e(1) + w22 * e(2));  // W e
     cost += e.dot(y);
@@ -552,18 +553,48 @@ bool solve6_impl(const Mat6<T>& H, const Vec6<T>& g, T lambda, Vec6<T>& delta) {
   return all_finite(delta);
 }
 
-/// H^-1 through the Cholesky factor (precision T).
-template <typename T>
-bool inverse6_impl(const Mat6<T>& H, Mat6<T>& inv) {
-  T L[6][6];
-  if (!factor6(H, T(0), L)) return false;
-  for (int j = 0; j < 6; ++j) {
-    T x[6] = {T(0), T(0), T(0), T(0), T(0), T(0)};
-    x[j] = T(1);
-    cholesky6_solve(L, x);
-    for (int i = 0; i < 6; ++i) inv(i, j) = x[i];
+/// T H^-1 T^T for T = [[I, 0], [B, C]] (3x3 blocks) through the Cholesky factor H = L L^T: with
+/// X = L^-1 T^T (six forward substitutions; T^T's first three columns are unit vectors, so their
+/// substitutions start at the diagonal), T H^-1 T^T = X^T X -- exactly symmetric, and neither H^-1
+/// nor a 6x6 product is formed (the covariance transform of estimate(); double).
+bool transformed_inverse6(const Mat6<double>& H, const Mat3<double>& B, const Mat3<double>& C, Mat6<double>& out) {
+  double L[6][6];
+  if (!factor6(H, 0.0, L)) return false;
+  double inv_diag[6];
+  for (int i = 0; i < 6; ++i) inv_diag[i] = 1.0 / L[i][i];
+  double X[6][6];  // X[i][c]: row i of L^-1 T^T, column c
+#pragma GCC unroll 6
+  for (int c = 0; c < 6; ++c) {
+    // column c of T^T: e_c for c < 3; (row c - 3 of B, column c - 3 of C^T) for c >= 3
+    double b[6];
+    for (int i = 0; i < 3; ++i) {
+      b[i] = c < 3 ? (i == c ? 1.0 : 0.0) : B(c - 3, i);
+      b[3 + i] = c < 3 ? 0.0 : C(c - 3, i);
+    }
+    const int first = c < 3 ? c : 0;  // the rows above a unit vector's 1 are zero
+#pragma GCC unroll 6
+    for (int i = 0; i < 6; ++i) {
+      if (i < first) {
+        X[i][c] = 0.0;
+        continue;
+      }
+      double v = b[i];
+#pragma GCC unroll 6
+      for (int k = first; k < i; ++k) v -= L[i][k] * X[k][c];
+      X[i][c] = v * inv_diag[i];
+    }
   }
-  return all_finite(inv);
+#pragma GCC unroll 6
+  for (int i = 0; i < 6; ++i) {
+#pragma GCC unroll 6
+    for (int j = 0; j <= i; ++j) {
+      double v = 0.0;
+#pragma GCC unroll 6
+      for (int k = 0; k < 6; ++k) v += X[k][i] * X[k][j];
+      out(i, j) = out(j, i) = v;
+    }
+  }
+  return all_finite(out);
 }
 
 /// The 6x6 solves in double even in the float build: the normal matrix couples the rotation with
@@ -579,13 +610,6 @@ bool solve6(const Mat6<double>& H, const Vec6<S>& g, S lambda, Vec6<S>& delta) {
   return all_finite(delta);
 }
 
-template <typename S>
-bool inverse6(const Mat6<double>& H, Mat6<S>& inv) {
-  Mat6<double> invd;
-  if (!inverse6_impl<double>(H, invd)) return false;
-  inv = invd.cast<S>();
-  return all_finite(inv);
-}
 
 /// Apply a step: sigma <- compose(sigma, dsigma), dsigma = tan(|dtheta|/4) dtheta/|dtheta| (the
 /// MRP of exp(-[dtheta x])), and r_c <- r_c + A^T du.
@@ -694,7 +718,7 @@ bool MotionEstimator<S>::profile_gauss_newton(Model& m, Weights& W, MetricWeight
       for (int r = 0; r < 3; ++r) {
         p0[r] = V{p0_[i0](r), p0_[i1](r)};
         p1[r] = V{p1_[i0](r), p1_[i1](r)};
-        av[r] = V{W.a[r][i0], W.a[r][i1]};
+        av[r] = V{S(W.a[r][i0]), S(W.a[r][i1])};
       }
       const V h0 = V{S(cov_.h0sq[i0]), S(cov_.h0sq[i1])};
       load_weight_lanes<S>(W, i0, i1, w);
@@ -939,6 +963,16 @@ bool MotionEstimator<S>::bundle_adjust(Model& m, const std::uint32_t* idx, std::
 
 namespace {
 
+/// The triangle a b c spans a plane: |n| > 1e-6 |u| |v| with u = b - a, v = c - a, n = u x v (not
+/// collinear, not coincident), in squares (no square root); uu and n out for the triad's frame.
+template <typename S>
+bool spans_plane(const Vec3<S>& a, const Vec3<S>& b, const Vec3<S>& c, S& uu, Vec3<S>& n) {
+  const Vec3<S> u = b - a, v = c - a;
+  n = u.cross(v);
+  uu = u.squaredNorm();
+  return uu > S(0) && n.squaredNorm() > S(1e-12) * uu * v.squaredNorm();
+}
+
 /// Closed-form rigid motion from three points (Horn 1987, the triad method): orthonormal frames
 /// built on the triangles a0 b0 c0 and a1 b1 c1 give R = T1 T0^T, t = centroid1 - R centroid0.
 /// False for (nearly) collinear or coincident points.
@@ -946,11 +980,11 @@ template <typename S>
 bool triad_motion(const Vec3<S>& a0, const Vec3<S>& b0, const Vec3<S>& c0, const Vec3<S>& a1,
                   const Vec3<S>& b1, const Vec3<S>& c1, Mat3<S>& R, Vec3<S>& t) {
   auto frame = [](const Vec3<S>& a, const Vec3<S>& b, const Vec3<S>& c, Mat3<S>& T) {
-    const Vec3<S> u = b - a, v = c - a;
-    const Vec3<S> n = u.cross(v);
-    // |n| > 1e-6 |u| |v| (not collinear), in squares: two square roots, no division per entry
-    const S uu = u.squaredNorm(), nn = n.squaredNorm();
-    if (!(uu > S(0)) || !(nn > S(1e-12) * uu * v.squaredNorm())) return false;
+    S uu;
+    Vec3<S> n;
+    if (!spans_plane(a, b, c, uu, n)) return false;
+    const Vec3<S> u = b - a;
+    const S nn = n.squaredNorm();
     const Vec3<S> e1 = u * (S(1) / std::sqrt(uu)), e3 = n * (S(1) / std::sqrt(nn));
     T.col(0) = e1;
     T.col(1) = e3.cross(e1);
@@ -1003,26 +1037,42 @@ bool MotionEstimator<S>::hypothesis_fast(const std::uint32_t* sample, std::size_
                                          bool& inconsistent) {
   inconsistent = false;
   Model start = prior;
-  Mat3<S> R;
-  Vec3<S> t;
   // A sample whose first three points are coincident or collinear gives no triad (the rotation
   // about their line is free): no hypothesis, as RANSAC implementations check a subset before
   // fitting it. (Fitting it from the prior gave a step from a singular system that round-off let
   // through: 256 copies of one row then ran all 500 iterations, each scoring every row.)
-  if (!triad_motion(p0_[sample[0]], p0_[sample[1]], p0_[sample[2]], p1_[sample[0]], p1_[sample[1]],
-                    p1_[sample[2]], R, t))
-    return false;
-  Model tri;  // (A is the triad's own rotation: no round trip through the MRP; its MRP only if used)
-  tri.A = R;
-  tri.sigma.setZero();
-  tri.r_c = -R.transpose() * t;
-  // the sample's cost under the prior: its rows' d^2 from the prior's score (float metric)
-  S cost_prior = S(0);
-  for (std::size_t k = 0; k < n; ++k) cost_prior += static_cast<S>(d2_prior_[sample[k]]);  // n <= kMaxSampleSize
-  const bool from_prior = !(cost_of(tri, w_prior_, sample, n) < cost_prior);
-  if (!from_prior) {
-    start = tri;
-    start.sigma = mrp_short(mrp_from_dcm(R));
+  // A sample inside the prior's consensus (each row an inlier of the prior's metric, d2_prior_
+  // from its score) starts from the prior without a triad: the prior already agrees with the
+  // sample within the noise, where the triad inherits the depth noise (0.1-0.4 rad at 20 m, see
+  // below), so the triad's own cost is not formed to choose between them.
+  const float thr2 = static_cast<float>(cfg_.inlier_threshold_px * cfg_.inlier_threshold_px);
+  bool inside = true;
+  for (std::size_t k = 0; k < n; ++k) inside = inside && d2_prior_[sample[k]] < thr2;  // n <= kMaxSampleSize
+  bool from_prior = true;
+  if (inside) {
+    S uu;
+    Vec3<S> nrm;
+    if (!spans_plane(p0_[sample[0]], p0_[sample[1]], p0_[sample[2]], uu, nrm) ||
+        !spans_plane(p1_[sample[0]], p1_[sample[1]], p1_[sample[2]], uu, nrm))
+      return false;
+  } else {
+    Mat3<S> R;
+    Vec3<S> t;
+    if (!triad_motion(p0_[sample[0]], p0_[sample[1]], p0_[sample[2]], p1_[sample[0]], p1_[sample[1]],
+                      p1_[sample[2]], R, t))
+      return false;
+    Model tri;  // (A is the triad's own rotation: no round trip through the MRP; its MRP only if used)
+    tri.A = R;
+    tri.sigma.setZero();
+    tri.r_c = -R.transpose() * t;
+    // the sample's cost under the prior: its rows' d^2 from the prior's score (float metric)
+    S cost_prior = S(0);
+    for (std::size_t k = 0; k < n; ++k) cost_prior += static_cast<S>(d2_prior_[sample[k]]);  // n <= kMaxSampleSize
+    from_prior = !(cost_of(tri, w_prior_, sample, n) < cost_prior);
+    if (!from_prior) {
+      start = tri;
+      start.sigma = mrp_short(mrp_from_dcm(R));
+    }
   }
   const Vec3<S> pivot = centroid_t1(sample, n);
   const System sys = accumulate(start, w_prior_, sample, n, pivot);
@@ -1259,19 +1309,22 @@ typename MotionEstimator<S>::ReportSums MotionEstimator<S>::report_sums(const Mo
       d[r] = p0[r] - rc[r];
       p1[r] = V{p1_[i0](r), p1_[i1](r)};
     }
-    const V nd = lanes::sqrt<S>(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-    const V n1 = lanes::sqrt<S>(p1[0] * p1[0] + p1[1] * p1[1] + p1[2] * p1[2]);
-    const V u[3] = {d[0] / nd, d[1] / nd, d[2] / nd};  // eq 11: A (p0 - r_c) / |p0 - r_c|
-    V res2 = {};
-    for (int r = 0; r < 3; ++r) {
-      const V x = p1[r] / n1 - (Am[r][0] * u[0] + Am[r][1] * u[1] + Am[r][2] * u[2]);  // eq 10 minus eq 11
-      res2 += x * x;
-    }
-    L += keep(res2);
-    // e^T W e with e = p1 - A p0 + A r_c (the operations of residual2_lanes)
+    // e = p1 - A p0 + A r_c, the residual of the weighted sum below (the operations of residual2_lanes)
     V w[6], e[3];
     load_weight_lanes<S>(w_exact_, i0, i1, w);
     for (int r = 0; r < 3; ++r) e[r] = p1[r] - (Am[r][0] * p0[0] + Am[r][1] * p0[1] + Am[r][2] * p0[2]) + Arc[r];
+    // eq 10 minus eq 11, m1 - A m0 = p1 / n1 - A d / nd with d = p0 - r_c, n1 = |p1|, nd = |d| =
+    // |A d|: A d = p1 - e, so m1 - A m0 = (p1 (nd - n1) + e n1) / (n1 nd) -- one division instead of
+    // six, no 3x3 product, and no cancellation (nd - n1 and e are formed from the points directly)
+    const V nd = lanes::sqrt<S>(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    const V n1 = lanes::sqrt<S>(p1[0] * p1[0] + p1[1] * p1[1] + p1[2] * p1[2]);
+    const V dn = nd - n1, den = n1 * nd;
+    V res2 = {};
+    for (int r = 0; r < 3; ++r) {
+      const V x = p1[r] * dn + e[r] * n1;
+      res2 += x * x;
+    }
+    L += keep(res2 / (den * den));
     const V y0 = w[0] * e[0] + w[1] * e[1] + w[2] * e[2];
     const V y1 = w[1] * e[0] + w[3] * e[1] + w[4] * e[2];
     const V y2 = w[2] * e[0] + w[4] * e[1] + w[5] * e[2];
@@ -1441,8 +1494,8 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
     if (profile && round > 0) {
       weights_at_m = false;
     } else if (round == 0 && close(m.A, prior.A)) {
-      for (int j = 0; j < 6; ++j) std::memcpy(w_exact_.w[j], w_prior_.w[j], nvalid_ * sizeof(S));
-      for (int r = 0; r < 3; ++r) std::memcpy(w_exact_.a[r], w_prior_.a[r], nvalid_ * sizeof(S));
+      for (int j = 0; j < 6; ++j) std::memcpy(w_exact_.w[j], w_prior_.w[j], nvalid_ * sizeof(float));
+      for (int r = 0; r < 3; ++r) std::memcpy(w_exact_.a[r], w_prior_.a[r], nvalid_ * sizeof(float));
       for (int j = 0; j < 6; ++j)  // and the metric's factors, padding included (metric_rows <= kMaxLandmarks)
         std::memcpy(lw_exact_.l[j], lw_prior_.l[j], metric_rows(nvalid_) * sizeof(float));
       weights_at_m = true;
@@ -1507,8 +1560,6 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
         return fail(Status::kDegenerate);
     }
   }
-  Mat6<S> Hinv;
-  if (!inverse6(H, Hinv)) return fail(Status::kDegenerate);
   // Report: L (eq 13) and the weighted RMS over the inliers, the inliers' centroid at t + 1 and
   // its covariance.
   const ReportSums rs = report_sums(m, final_idx, ninl);
@@ -1521,10 +1572,11 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   // report's centroid of the final inliers: the bundle block above may have changed the inlier
   // list); times sigma_px^2.
   const Vec3<S> pivot_H = rs.c1 / S(ninl);
-  Mat6<S> T = Mat6<S>::Identity();
-  T.template bottomLeftCorner<3, 3>() = m.A.transpose() * skew(pivot_H);
-  T.template bottomRightCorner<3, 3>() = m.A.transpose();
-  const Mat6<S> cov = T * Hinv * T.transpose() * (cfg_.pixel_sigma_px * cfg_.pixel_sigma_px);
+  const Mat3<double> At = m.A.transpose().template cast<double>();
+  Mat6<double> cov_unit;  // T H^-1 T^T, T = [[I, 0], [A^T [pivot x], A^T]]
+  if (!transformed_inverse6(H, Mat3<double>(At * skew(Vec3<double>(pivot_H.template cast<double>()))), At, cov_unit))
+    return fail(Status::kDegenerate);
+  const Mat6<S> cov = (cov_unit * static_cast<double>(cfg_.pixel_sigma_px * cfg_.pixel_sigma_px)).template cast<S>();
   if (!all_finite(cov) || !all_finite(m.sigma) || !all_finite(m.r_c)) return fail(Status::kDegenerate);
   // A rotation the data do not determine (collinear or coincident landmarks: the rotation about
   // the line is unobservable, the damped normal matrix only looks invertible) is degenerate, not
@@ -1540,7 +1592,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   out.rms_residual_px = std::sqrt(rs.r2 / S(ninl));
   out.sigma = m.sigma;
   out.r_c = m.r_c;
-  out.covariance = (cov + cov.transpose()) * S(0.5);
+  out.covariance = cov;  // (X^T X: symmetric by construction)
   out.num_inliers = static_cast<std::uint32_t>(ninl);
   out.status = Status::kOk;
   prior_sigma_ = m.sigma;

@@ -27,7 +27,7 @@ using estimator_detail::metric_rows;
 // a_i = A t0_i (stored in W.a). Four rows per iteration in float (lanes::F4): the factor of M_i
 // loses ~eps_f * (depth/lateral variance ratio) * sin^2(off-axis angle) of the weight, ~4e-4 at
 // 80 m and 0.15 rad off axis for the debris camera (Lanes.FourLaneFloatFactorMatchesTheDouble...);
-// W and a are stored in the estimator's precision S. A point whose covariance is not positive
+// W and a are stored in float (Weights). A point whose covariance is not positive
 // definite gets W = 0 and so can never be an inlier. lw gets the factors of the same W for the
 // inlier metric (metric4), zero past nvalid_ up to the next multiple of four.
 template <typename S>
@@ -53,8 +53,8 @@ void MotionEstimator<S>::compute_weights(const Mat3<S>& A, Weights& W, MetricWei
     const F ha[3] = {half * av[0], half * av[1], half * av[2]};
     for (int j = 0; j < 6; ++j) m[j] = h0 * Gm[j] + ha[kSymRow[j]] * av[kSymCol[j]] + c1[j];
     lanes::inverse_factor_spd3_4(m, w, q);
-    for (int r = 0; r < 3; ++r) lanes::store4f(&W.a[r][k], av[r]);
-    for (int j = 0; j < 6; ++j) lanes::store4f(&W.w[j][k], w[j]);
+    for (int r = 0; r < 3; ++r) std::memcpy(&W.a[r][k], &av[r], sizeof(F));
+    for (int j = 0; j < 6; ++j) std::memcpy(&W.w[j][k], &w[j], sizeof(F));
     for (int j = 0; j < 6; ++j) std::memcpy(&lw.l[j][k], &q[j], sizeof(F));
   }
   for (std::size_t k = nvalid_; k < metric_rows(nvalid_) && k < cap::kMaxLandmarks; ++k)

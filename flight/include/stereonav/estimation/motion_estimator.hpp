@@ -152,10 +152,12 @@ class MotionEstimator {
   };
   /// A weight set in structure-of-arrays layout, so that two adjacent rows are one two-lane load
   /// (math/lanes.hpp): the six distinct entries of each row's W = (A Sigma0 A^T + Sigma1)^-1
-  /// (00 01 02 11 12 22) [px^2/m^2] and a = A t0 [m/px] at the rotation A it was formed at.
+  /// (00 01 02 11 12 22) [px^2/m^2] and a = A t0 [m/px] at the rotation A it was formed at. In
+  /// float in both builds: the weight pass forms them in float (compute_weights), so a double
+  /// copy would hold the same values at twice the stores.
   struct Weights {
-    alignas(16) S w[6][cap::kMaxLandmarks];
-    alignas(16) S a[3][cap::kMaxLandmarks];
+    alignas(16) float w[6][cap::kMaxLandmarks];
+    alignas(16) float a[3][cap::kMaxLandmarks];
   };
   /// The rows' covariances (unit pixel noise) in the same layout, filled by prepare(): Sigma0 in
   /// factored form, h0sq diag(0, 1/2, 1) + t0 t0^T / 2 (stereo_covariance.hpp), and Sigma1's six
