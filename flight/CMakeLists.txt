@@ -25,11 +25,19 @@ set(STEREONAV_NO_CONTRACT_SOURCES src/estimation/motion_estimator_weights.cpp)
 set_source_files_properties(${STEREONAV_NO_CONTRACT_SOURCES} PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 # The estimator's per-row passes are loops of 20-40 iterations over a short body: unrolled, they
 # lose most of their loop overhead (x86-64: -3 % of the call's instructions, docs/results.md
-# section 4). Unrolling does not reorder floating-point operations, so the results are bit for
-# bit the same. Not on the bare-metal build, which is optimised for size.
+# section 4). Their bodies hold more live values than x86-64 has vector registers, so they are also
+# scheduled before register allocation with the pressure-aware model (GCC leaves that first pass
+# off on x86-64; aarch64 runs it by default): fewer spills, -1.5 % there. Neither flag reorders
+# floating-point operations, so the results are bit for bit the same. Not on the bare-metal
+# build, which is optimised for size. (The scheduling flags are GCC's; clang, the sanitizer
+# build's compiler, has no such pass to enable.)
 if(NOT STEREONAV_BARE_METAL)
   set_property(SOURCE src/estimation/motion_estimator.cpp ${STEREONAV_NO_CONTRACT_SOURCES}
                APPEND PROPERTY COMPILE_OPTIONS -funroll-loops)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    set_property(SOURCE src/estimation/motion_estimator.cpp ${STEREONAV_NO_CONTRACT_SOURCES}
+                 APPEND PROPERTY COMPILE_OPTIONS -fschedule-insns -fsched-pressure)
+  endif()
 endif()
 # Absolute paths, for test builds that recompile the core with other flags (tests/cpp/noalloc).
 set(STEREONAV_CORE_SOURCES_ABS "")
