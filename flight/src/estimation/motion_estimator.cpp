@@ -1044,12 +1044,16 @@ bool MotionEstimator<S>::hypothesis_fast(const std::uint32_t* sample, std::size_
   // A sample inside the prior's consensus (each row an inlier of the prior's metric, d2_prior_
   // from its score) starts from the prior without a triad: the prior already agrees with the
   // sample within the noise, where the triad inherits the depth noise (0.1-0.4 rad at 20 m, see
-  // below), so the triad's own cost is not formed to choose between them.
+  // below), so the triad's own cost is not formed to choose between them. So does every sample
+  // while the prior's consensus holds half the valid rows (prior_holds_): measured on the
+  // driver's 100 pairs with the last estimate as the prior, the hypotheses fitted from the triad
+  // then gave a new best 5 times in 450 scored at 20-80 m (against 62 in 160 at 20 m from a zero
+  // prior, whose consensus is empty), and the sample-consistency test judges a step from the prior.
   const float thr2 = static_cast<float>(cfg_.inlier_threshold_px * cfg_.inlier_threshold_px);
   bool inside = true;
   for (std::size_t k = 0; k < n; ++k) inside = inside && d2_prior_[sample[k]] < thr2;  // n <= kMaxSampleSize
   bool from_prior = true;
-  if (inside) {
+  if (inside || prior_holds_) {
     S uu;
     Vec3<S> nrm;
     if (!spans_plane(p0_[sample[0]], p0_[sample[1]], p0_[sample[2]], uu, nrm) ||
@@ -1384,6 +1388,7 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   Model best = prior;
   std::uint32_t best_inl = 0;
   S best_score = score_prior(prior, best_inl);
+  prior_holds_ = 2 * static_cast<std::size_t>(best_inl) >= nvalid_;  // (hypothesis_fast)
   const S nv = static_cast<S>(nvalid_);
   // Iteration cap (issue 10 item 4): the iterations a frame at the lowest specified inlier ratio
   // needs (eq 16), so a frame with fewer inliers (all outliers) costs no more than such a frame.

@@ -243,6 +243,7 @@ class MotionEstimator {
   MetricWeights lw_exact_;  //!< w_exact_'s factors (inlier_list())
   MetricPoints mp_;
   alignas(16) float d2_prior_[cap::kMaxLandmarks];  //!< every row's d^2 under the prior (score_prior)
+  bool prior_holds_ = false;  //!< the prior's consensus holds half the valid rows (hypothesis_fast)
   std::uint32_t scratch_[cap::kMaxLandmarks];
   std::uint32_t sel_[cap::kMaxLandmarks];
   std::uint32_t sel2_[cap::kMaxLandmarks];
