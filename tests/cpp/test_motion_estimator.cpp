@@ -268,3 +268,40 @@ TEST(MotionEstimator, SamplesInsideTheLoConsensusAreNotFitted) {
   EXPECT_EQ(fx.res->iterations, 20u);
   EXPECT_EQ(fx.res->hypotheses, 20u);
 }
+
+// The fast method's prior gate: while the prior's consensus holds half the valid rows, a sample
+// holding a row the prior misses by ten inlier thresholds or more is not fitted (it still counts
+// as a draw). At 80 m, w = 0.75, with the true increment as the prior, the wrong temporal matches
+// (another landmark's t + 1 measurement: tens of pixels off) are such rows, and with them went
+// the samples the sample-consistency test refused only after their solve (measured over these 10
+// pairs: 4 refused of 202 fitted, against 95 of 309 without the gate). With a zero prior (its r_c
+// is the whole displacement off, its consensus empty) the gate is open and those samples are
+// fitted and refused as before (56 of 133: fewer fitted, since the LO rule skips samples there).
+TEST(MotionEstimator, APriorThatHoldsGatesSamplesWithARowItMissesGrossly) {
+  Fixture fx;
+  EstimatorConfig<double> cfg = all_draws_config();
+  ASSERT_EQ(fx.est->configure(bench::debris_camera(), cfg), Status::kOk);
+  Prng rng(29);
+  std::uint32_t fitted_truth = 0, refused_truth = 0, fitted_zero = 0, refused_zero = 0, drawn = 0;
+  double err2 = 0, sd2 = 0;
+  for (int k = 0; k < 10; ++k) {
+    bench::make_pair(rng, 80.0, 60, 0.75, *fx.d);
+    ASSERT_EQ(fx.est->estimate(fx.d->l0, fx.d->r0, fx.d->l1, fx.d->r1, fx.d->n, *fx.res, &fx.d->sigma, &fx.d->r_c),
+              Status::kOk);
+    EXPECT_EQ(fx.res->iterations, 50u);
+    drawn += fx.res->iterations;
+    fitted_truth += fx.res->hypotheses + fx.res->inconsistent_samples;
+    refused_truth += fx.res->inconsistent_samples;
+    err2 += std::pow(rotation_error_rad(fx.res->sigma, fx.d->sigma), 2);
+    sd2 += fx.res->covariance.topLeftCorner<3, 3>().trace();
+    ASSERT_EQ(fx.est->estimate(fx.d->l0, fx.d->r0, fx.d->l1, fx.d->r1, fx.d->n, *fx.res), Status::kOk);
+    fitted_zero += fx.res->hypotheses + fx.res->inconsistent_samples;
+    refused_zero += fx.res->inconsistent_samples;
+  }
+  EXPECT_GE(refused_zero, 20u) << fitted_zero << " fitted";  // the gate open: as the test above
+  EXPECT_LE(refused_truth * 4, refused_zero) << refused_truth << " of " << fitted_truth << " fitted";
+  // Not everything gated: the samples of rows the prior explains are fitted (about (70/80)^3 of
+  // the draws hold no wrong temporal match; the rigidity pre-test refuses some of the rest).
+  EXPECT_GT(fitted_truth * 4, drawn) << fitted_truth << " of " << drawn;
+  EXPECT_LT(err2, 2.0 * sd2);  // the RMS rotation error within sqrt(2) of the reported sigma
+}

@@ -1430,6 +1430,13 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
   };
   std::uint32_t k_needed = ransac_iterations_needed(static_cast<S>(best_inl) / nv, n, cfg_.confidence,
                                                     cfg_.max_iterations);
+  // The prior gate: while the prior's consensus holds half the valid rows, a sample holding a row
+  // the prior misses by ten inlier thresholds or more (d^2 >= 100 thr^2) is not fitted. Such a row
+  // is an outlier of every model near the prior (a true inlier would need ten times the lever of
+  // the rows the prior explains); measured on the driver's 100 pairs, no such sample gave a new
+  // best at 40 or 80 m (687 fitted, 480 of them refused by the sample-consistency test only after
+  // their solve). It still counts as a draw of the adaptive stop, as the LO rule's samples do.
+  const float gross2 = 100.0f * static_cast<float>(cfg_.inlier_threshold_px * cfg_.inlier_threshold_px);
   std::uint32_t it = 0;
   bool pure_drawn = false;
   // (scratch_ holds the identity permutation: filled by reset(), restored by every draw)
@@ -1444,6 +1451,11 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
       bool inside = true;
       for (std::size_t k = 0; k < n && inside; ++k) inside = lo_set_[sample_[k]];  // n <= kMaxSampleSize
       if (inside) continue;
+    }
+    if (fast && prior_holds_) {
+      bool gross = false;
+      for (std::size_t k = 0; k < n; ++k) gross = gross || d2_prior_[sample_[k]] >= gross2;  // n <= kMaxSampleSize
+      if (gross) continue;
     }
     Model h;
     bool inconsistent = false;
