@@ -270,8 +270,7 @@ TEST(MotionEstimator, SamplesInsideTheLoConsensusAreNotFitted) {
 }
 
 // The fast method's prior gate: while the prior's consensus holds half the valid rows, a sample
-// holding a row the prior misses by ten inlier thresholds or more is not fitted (it still counts
-// as a draw). At 80 m, w = 0.75, with the true increment as the prior, the wrong temporal matches
+// holding a row the prior misses by ten inlier thresholds or more is not fitted. At 80 m, w = 0.75, with the true increment as the prior, the wrong temporal matches
 // (another landmark's t + 1 measurement: tens of pixels off) are such rows, and with them went
 // the samples the sample-consistency test refused only after their solve (measured over these 10
 // pairs: 4 refused of 202 fitted, against 95 of 309 without the gate). With a zero prior (its r_c
@@ -299,6 +298,7 @@ TEST(MotionEstimator, APriorThatHoldsGatesSamplesWithARowItMissesGrossly) {
     refused_zero += fx.res->inconsistent_samples;
   }
   EXPECT_GE(refused_zero, 20u) << fitted_zero << " fitted";  // the gate open: as the test above
+  EXPECT_LE(refused_truth * 10, fitted_truth) << refused_truth << " refused";  // 95 of 309 without the gate
   EXPECT_LE(refused_truth * 4, refused_zero) << refused_truth << " of " << fitted_truth << " fitted";
   // Not everything gated: the samples of rows the prior explains are fitted (about (70/80)^3 of
   // the draws hold no wrong temporal match; the rigidity pre-test refuses some of the rest).

@@ -375,8 +375,9 @@ void MotionEstimator<S>::prepare(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, con
   // lanes past nvalid_ are masked; kMaxLandmarks is a multiple of four).
   for (std::size_t k = nvalid_; k < metric_rows(nvalid_) && k < cap::kMaxLandmarks; ++k) {
     for (int r = 0; r < 3; ++r) mp_.p0[r][k] = mp_.p1[r][k] = 0.0f;
-    // and the covariances' padding row (compute_weights reads rows in pairs): zero, which is not
-    // positive definite, so its weight is W = 0 and its metric factor NaN
+    // and the covariances' padding rows (compute_weights reads four rows at a time): zero, which
+    // is not positive definite, so their weight is W = 0 (past nvalid_: no reader) and their
+    // metric factors, which the pass then clears, are 0
     for (int r = 0; r < 3; ++r) cov_.t0[r][k] = 0.0f;
     cov_.h0sq[k] = 0.0f;
     for (int j = 0; j < 6; ++j) cov_.c1[j][k] = 0.0f;
@@ -1028,10 +1029,11 @@ bool MotionEstimator<S>::rigid_sample(const std::uint32_t* sample, std::size_t n
   return true;
 }
 
-// Fast hypothesis: the closed-form triad motion of the first three sampled points, then one
-// weighted Gauss-Newton step over the whole sample from the better of (closed form, prior). The
-// closed form alone inherits the depth noise (0.44 m at 80 m on a 0.6 m target); the weighted
-// step moves it to what the sample's lateral (well-measured) coordinates say.
+// Fast hypothesis: one weighted Gauss-Newton step over the whole sample from the prior or, when
+// the prior neither holds half the rows nor agrees with the sample (see below), from the better
+// of (the closed-form triad motion of the first three sampled points, the prior). The closed form
+// alone inherits the depth noise (0.44 m at 80 m on a 0.6 m target); the weighted step moves it
+// to what the sample's lateral (well-measured) coordinates say.
 template <typename S>
 bool MotionEstimator<S>::hypothesis_fast(const std::uint32_t* sample, std::size_t n, const Model& prior, Model& out,
                                          bool& inconsistent) {
@@ -1319,7 +1321,7 @@ typename MotionEstimator<S>::ReportSums MotionEstimator<S>::report_sums(const Mo
     for (int r = 0; r < 3; ++r) e[r] = p1[r] - (Am[r][0] * p0[0] + Am[r][1] * p0[1] + Am[r][2] * p0[2]) + Arc[r];
     // eq 10 minus eq 11, m1 - A m0 = p1 / n1 - A d / nd with d = p0 - r_c, n1 = |p1|, nd = |d| =
     // |A d|: A d = p1 - e, so m1 - A m0 = (p1 (nd - n1) + e n1) / (n1 nd) -- one division instead of
-    // six, no 3x3 product, and no cancellation (nd - n1 and e are formed from the points directly)
+    // six and no 3x3 product, at the old form's precision (its radial parts cancel as before)
     const V nd = lanes::sqrt<S>(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
     const V n1 = lanes::sqrt<S>(p1[0] * p1[0] + p1[1] * p1[1] + p1[2] * p1[2]);
     const V dn = nd - n1, den = n1 * nd;
@@ -1454,7 +1456,8 @@ Status MotionEstimator<S>::estimate(const Vec2<S>* uvL_t, const Vec2<S>* uvR_t, 
     }
     if (fast && prior_holds_) {
       bool gross = false;
-      for (std::size_t k = 0; k < n; ++k) gross = gross || d2_prior_[sample_[k]] >= gross2;  // n <= kMaxSampleSize
+      // (a NaN d^2, a row whose covariance is not positive definite and so never an inlier, too)
+      for (std::size_t k = 0; k < n; ++k) gross = gross || !(d2_prior_[sample_[k]] < gross2);  // n <= kMaxSampleSize
       if (gross) continue;
     }
     Model h;

@@ -89,7 +89,8 @@ struct EstimateResult {
   std::uint32_t consensus_inliers = 0;  //!< inliers of the best RANSAC hypothesis (prior weights)
   /// samples fitted and scored, of `iterations` drawn: not counted are samples whose fit gave no
   /// model (collinear points, a failed DE) and, in the fast method, samples its rigidity pre-test
-  /// refuses, drawn inside the consensus its last LO step fitted, or inconsistent (below)
+  /// refuses, drawn inside the consensus its last LO step fitted, held back by the prior gate (a
+  /// row the prior, while it holds half the rows, misses by ten thresholds), or inconsistent (below)
   std::uint32_t hypotheses = 0;
   /// fast method: samples fitted from the prior but not scored, their own weighted cost after the
   /// fit beyond the sample-consistency bound (a wrong match the rigidity pre-test let through)
@@ -150,8 +151,8 @@ class MotionEstimator {
   struct MetricWeights {
     alignas(16) float l[6][cap::kMaxLandmarks];
   };
-  /// A weight set in structure-of-arrays layout, so that two adjacent rows are one two-lane load
-  /// (math/lanes.hpp): the six distinct entries of each row's W = (A Sigma0 A^T + Sigma1)^-1
+  /// A weight set in structure-of-arrays layout, so that four adjacent rows are one load for the
+  /// weight pass (math/lanes.hpp): the six distinct entries of each row's W = (A Sigma0 A^T + Sigma1)^-1
   /// (00 01 02 11 12 22) [px^2/m^2] and a = A t0 [m/px] at the rotation A it was formed at. In
   /// float in both builds: the weight pass forms them in float (compute_weights), so a double
   /// copy would hold the same values at twice the stores.
@@ -163,7 +164,8 @@ class MotionEstimator {
   /// factored form, h0sq diag(0, 1/2, 1) + t0 t0^T / 2 (stereo_covariance.hpp), and Sigma1's six
   /// distinct entries (00 01 02 11 12 22) [m^2/px^2]. The rows past nvalid_ up to the next
   /// multiple of four are zero. In float in both builds: the weight pass (compute_weights) forms
-  /// W in float from them, four rows per load.
+  /// W in float from them, four rows per load; the rigidity pre-test, the profile gradient and
+  /// the report's centroid covariance read them converted (float's ~6e-8 relative per entry).
   struct RowCovariances {
     alignas(16) float t0[3][cap::kMaxLandmarks];
     alignas(16) float h0sq[cap::kMaxLandmarks];
@@ -243,7 +245,7 @@ class MotionEstimator {
   MetricWeights lw_exact_;  //!< w_exact_'s factors (inlier_list())
   MetricPoints mp_;
   alignas(16) float d2_prior_[cap::kMaxLandmarks];  //!< every row's d^2 under the prior (score_prior)
-  bool prior_holds_ = false;  //!< the prior's consensus holds half the valid rows (hypothesis_fast)
+  bool prior_holds_ = false;  //!< the prior's consensus holds half the valid rows (the prior start and gate)
   std::uint32_t scratch_[cap::kMaxLandmarks];
   std::uint32_t sel_[cap::kMaxLandmarks];
   std::uint32_t sel2_[cap::kMaxLandmarks];
